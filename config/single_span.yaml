@@ -1,0 +1,78 @@
+# Paper §4.1: single 6.57 m steel span, two-car passenger train (Table 1, Appendix I).
+# ROS 2 params-file format: the nodes read this file with --params-file, the offline tools with load_scenario().
+# Values marked ASSUMED are not given by the paper; each names its source or reasoning.
+/**:
+  ros__parameters:
+    scenario:
+      name: single_span
+    train:
+      vehicle: passenger_car
+      n_cars: 2                      # paper §3.1: two cars
+      speed_kmh: 310.0               # the paper's critical speed
+      initial_gap_m: 10.0            # ASSUMED: leading wheelset 10 m before the span at t=0 (lets start-up settle)
+      run_out_m: 5.0                 # ASSUMED: run ends when the last wheelset is 5 m past the span
+    car:
+      body_mass_kg: 39400.0          # Appendix I
+      body_pitch_inertia_kgm2: 2.0e6 # ASSUMED: uniform body over the car length, m L^2 / 12 = 2.0e6
+      bogie_mass_kg: 5000.0          # Appendix I
+      bogie_pitch_inertia_kgm2: 4.0e3  # ASSUMED: uniform frame 3.1 m long (wheelbase + axle boxes), m l^2 / 12
+      wheelset_mass_kg: 1900.0       # Appendix I
+      secondary_stiffness_n_per_m: 10.7e6  # Appendix I, 4 per bogie
+      secondary_damping_ns_per_m: 0.2e6    # Appendix I, 4 per bogie
+      secondary_count_per_bogie: 4
+      primary_stiffness_n_per_m: 0.73e6    # Appendix I vertical coil spring, 8 per bogie
+      primary_damping_ns_per_m: 0.3e6      # Appendix I vertical damping, 8 per bogie
+      primary_count_per_bogie: 8
+      wheelbase_m: 2.6               # Appendix I
+      bogie_centres_m: 16.8          # Appendix I
+      length_m: 24.71                # Appendix I
+      rail_share: 0.5                # ASSUMED: vertical model of one rail and one girder carries half the car
+    track:
+      enabled: true
+      approach_length_m: 60.0        # paper §3.2: 96 x 1.25 m track segments, split evenly before/after
+      exit_length_m: 60.0
+      segment_length_m: 1.25         # paper §3.2
+      rail_elements_per_segment: 1
+      support_stiffness_n_per_m: 200.0e6   # ASSUMED: the paper's 200 MN/m "pad, fastener and ballast" value, per support
+      support_damping_ns_per_m: 1.0e5      # ASSUMED: pad+ballast damping of about two sleeper supports (Zhai 2020: ~5e4 each)
+      deck_connection_stiffness_n_per_m: 200.0e6  # paper §3.2 / Fig. 4b: rail to deck 200 MN/m
+      deck_connection_damping_ns_per_m: 5.0e4     # ASSUMED: one rail-pad damper (Zhai 2020: ~5e4 N s/m)
+    rail:
+      youngs_modulus_pa: 210.0e9     # ASSUMED: rail steel
+      second_moment_m4: 3.038e-5     # ASSUMED: 60E1 (UIC60) rail, EN 13674-1
+      mass_per_length_kg_per_m: 60.21  # ASSUMED: 60E1 rail, EN 13674-1
+    bridge:
+      span_lengths_m: [6.57]         # Table 1
+      youngs_modulus_pa: 200.0e9     # Table 1
+      second_moment_m4: 7.25e-4      # Table 1
+      mass_per_length_kg_per_m: 1726.8  # Table 1
+      elements_per_span: 10          # paper §3.2: 0.657 m bridge segments
+      support_kinds: [rigid, rigid]  # ASSUMED: abutments rigid (the paper's resonance at ~310 km/h fits rigid-support f1)
+      support_stiffness_n_per_m: [0.0, 0.0]
+      support_damping_ns_per_m: [0.0, 0.0]
+      damping_model: rayleigh
+      damping_ratio: 0.02            # ASSUMED: EN 1991-2 Table 6.6, steel span L < 20 m: 0.5 + 0.125 (20 - L) % = 2.2 %
+      damping_modes: [1, 2]
+    contact:
+      model: hertz
+      wheel_radius_m: 0.46           # ASSUMED: 920 mm passenger wheel; Hertz constant from Zhai's fit (contact.py)
+      linear_stiffness_n_per_m: 0.0  # linear option only: 0 = Hertz linearised at the static wheel load
+      allow_tension: false
+    irregularity:
+      random: false                  # paper: smooth rail
+      psd: german_low
+      seed: 1
+      wavelength_min_m: 1.0
+      wavelength_max_m: 80.0
+      dip_depth_m: 0.0
+      dip_length_m: 1.0
+      dip_position_m: 0.0
+    solver:
+      time_step_s: 1.0e-4            # paper §4
+      scheme: newmark
+      hht_alpha: -0.05
+      record_every: 1
+    metrics:
+      static_position_step_m: 0.02
+      wheel_window_margin_m: 5.0     # ASSUMED: wheel-load metrics while a wheel is within 5 m of the span
+      unloading_limit: 0.9           # RISSB: wheel unloading < 90 %

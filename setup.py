@@ -1,0 +1,31 @@
+"""ament_python package definition (also pip-installable into a plain venv)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "trainbridge_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "benchmarks"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+    ],
+    python_requires=">=3.10",
+    install_requires=["numpy", "scipy", "pyyaml", "matplotlib", "numba", "rosbags"],
+    zip_safe=True,
+    maintainer="trainbridge_ros maintainers",
+    maintainer_email="maintainers@trainbridge-ros.invalid",
+    description="Digital twin of the vertical dynamic interaction of trains, track and rail steel bridges.",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "sweep = trainbridge_ros.tools.sweep:main",
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""trainbridge_ros: train–track–bridge vertical dynamics digital twin."""

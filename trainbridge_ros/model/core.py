@@ -1,0 +1,294 @@
+"""The compiled inner loop: one implicit step of the coupled structure–vehicle–contact system.
+
+Every step: a linear predictor of both subsystems (one banded solve, one small dense product),
+the contact forces from Newton's method on the wheels' penetrations using the structure's and the
+vehicle's exact one-step flexibilities, then the correction with those forces. numba compiles it
+because per-step interpreter overhead, not arithmetic, would otherwise dominate (a few hundred DOFs).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+HERTZ, LINEAR, PRESCRIBED = 0, 1, 2
+MAX_NEWTON = 40
+
+
+@nb.njit(cache=True)
+def band_solve(cb: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
+    """Solve U^T U x = y in place; U in upper band storage, dinv = 1 / diag(U).
+
+    Column-oriented (axpy) sweeps keep the dependent chain to one multiply-add per row.
+    """
+    n = y.size
+    w = cb.shape[0] - 1
+    for j in range(n):
+        yj = y[j] * dinv[j]
+        y[j] = yj
+        for k in range(j + 1, min(n, j + w + 1)):
+            y[k] -= cb[w + j - k, k] * yj
+    for j in range(n - 1, -1, -1):
+        yj = y[j] * dinv[j]
+        y[j] = yj
+        for k in range(max(0, j - w), j):
+            y[k] -= cb[w + k - j, j] * yj
+
+
+@nb.njit(cache=True)
+def csr_matvec_add(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, x: np.ndarray,
+                   y: np.ndarray) -> None:
+    """y += A x for a CSR matrix."""
+    for i in range(indptr.size - 1):
+        s = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            s += data[p] * x[indices[p]]
+        y[i] += s
+
+
+@nb.njit(cache=True)
+def dense_solve(J: np.ndarray, r: np.ndarray) -> None:
+    """Solve J x = r in place (r becomes x; J is destroyed): Gaussian elimination, partial pivoting."""
+    n = r.size
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(J[i, k]) > abs(J[p, k]):
+                p = i
+        if p != k:
+            for j in range(n):
+                J[k, j], J[p, j] = J[p, j], J[k, j]
+            r[k], r[p] = r[p], r[k]
+        for i in range(k + 1, n):
+            f = J[i, k] / J[k, k]
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    J[i, j] -= f * J[k, j]
+                r[i] -= f * r[k]
+    for k in range(n - 1, -1, -1):
+        s = r[k]
+        for j in range(k + 1, n):
+            s -= J[k, j] * r[j]
+        r[k] = s / J[k, k]
+
+
+@nb.njit(cache=True)
+def locate(run_x: np.ndarray, run_dofs: np.ndarray, x: float, dofs: np.ndarray, shape: np.ndarray) -> None:
+    """Global DOFs (4) and Hermite shape values (4) of the running-beam point at x (clamped to the beam)."""
+    n = run_x.size
+    e = np.searchsorted(run_x, x) - 1
+    e = min(max(e, 0), n - 2)
+    length = run_x[e + 1] - run_x[e]
+    xi = min(max((x - run_x[e]) / length, 0.0), 1.0)
+    shape[0] = 1 - 3 * xi**2 + 2 * xi**3
+    shape[1] = length * (xi - 2 * xi**2 + xi**3)
+    shape[2] = 3 * xi**2 - 2 * xi**3
+    shape[3] = length * (-(xi**2) + xi**3)
+    dofs[0] = run_dofs[e, 0]
+    dofs[1] = run_dofs[e, 1]
+    dofs[2] = run_dofs[e + 1, 0]
+    dofs[3] = run_dofs[e + 1, 1]
+    # local index of the element's nodes in the running-beam inverse block
+    dofs[4] = 2 * e
+    dofs[5] = 2 * e + 1
+    dofs[6] = 2 * e + 2
+    dofs[7] = 2 * e + 3
+
+
+@nb.njit(cache=True)
+def contact_force(kind: int, coef: float, tension: bool, delta: float) -> tuple[float, float]:
+    """Force and its derivative w.r.t. penetration."""
+    if kind == HERTZ:
+        if delta <= 0.0:
+            return 0.0, 0.0
+        r = np.sqrt(delta)
+        return coef * delta * r, 1.5 * coef * r
+    if delta <= 0.0 and not tension:
+        return 0.0, 0.0
+    return coef * delta, coef
+
+
+@nb.njit(cache=True)
+def solve_contact(kind: int, coef: float, tension: bool, d: np.ndarray, Q: np.ndarray, P: np.ndarray,
+                  tol: float) -> int:
+    """Newton on P = f(d - Q P); P holds the initial guess and the answer. Returns iterations (-1: failed)."""
+    nw = d.size
+    J = np.empty((nw, nw))
+    R = np.empty(nw)
+    for it in range(MAX_NEWTON):
+        for i in range(nw):
+            delta = d[i]
+            for j in range(nw):
+                delta -= Q[i, j] * P[j]
+            f, df = contact_force(kind, coef, tension, delta)
+            R[i] = P[i] - f
+            for j in range(nw):
+                J[i, j] = df * Q[i, j]
+            J[i, i] += 1.0
+        dense_solve(J, R)
+        big = 0.0
+        for i in range(nw):
+            P[i] -= R[i]
+            big = max(big, abs(R[i]))
+        if big < tol:
+            return it + 1
+    return -1
+
+
+@nb.njit(cache=True)
+def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
+              cb: np.ndarray, dinv: np.ndarray, m_csr: tuple, c_csr: tuple, k_csr: tuple,
+              run_x: np.ndarray, run_dofs: np.ndarray, a_cols_t: np.ndarray,
+              av_inv: np.ndarray, mv: np.ndarray, cv: np.ndarray, kv: np.ndarray, fg: np.ndarray,
+              wheel_dofs: np.ndarray, wheel_x0: np.ndarray, speed: float,
+              kind: int, coef: float, tension: bool, p_prescribed: np.ndarray,
+              irr_x: np.ndarray, irr_r: np.ndarray,
+              u: np.ndarray, v: np.ndarray, a: np.ndarray, z: np.ndarray, zd: np.ndarray, zdd: np.ndarray,
+              P: np.ndarray, record_every: int, rec0: int,
+              deck_dofs: np.ndarray, body_dofs: np.ndarray,
+              out_t: np.ndarray, out_deck: np.ndarray, out_deck_acc: np.ndarray, out_p: np.ndarray,
+              out_rail: np.ndarray, out_body_acc: np.ndarray, tol: float) -> int:
+    """Advance n_steps from global step index step0; returns the next record index (or -step on failure)."""
+    c0, c1, c2, c3, c4, c5, alpha, gamma, dt = (coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4],
+                                                coeffs[5], coeffs[6], coeffs[7], coeffs[8])
+    ap = 1.0 + alpha
+    nw = wheel_x0.size
+    nv = z.size
+    rec = rec0
+    loc_old = np.empty((nw, 8), dtype=np.int64)
+    shp_old = np.empty((nw, 4))
+    loc = np.empty((nw, 8), dtype=np.int64)
+    shp = np.empty((nw, 4))
+    for i in range(nw):
+        locate(run_x, run_dofs, wheel_x0[i] + speed * step0 * dt, loc_old[i], shp_old[i])
+    H = np.zeros((nw, nw))
+    for i in range(nw):
+        for j in range(nw):
+            if wheel_dofs[i] >= 0 and wheel_dofs[j] >= 0:
+                H[i, j] = av_inv[wheel_dofs[i], wheel_dofs[j]]
+    Q = np.empty((nw, nw))
+    d = np.empty(nw)
+    n = u.size
+    ws = np.empty(n)
+    wc = np.empty(n)
+    wk = np.empty(n)
+    u_lin = np.empty(n)
+    rhs = np.empty(n)
+    z_lin = np.zeros(nv)
+    bv = np.empty(nv)
+    zs = np.empty(nv)
+    zc = np.empty(nv)
+    fw = np.empty(nv)
+    for s in range(n_steps):
+        step = step0 + s + 1
+        # --- linear predictors ---
+        for k in range(n):
+            ws[k] = c0 * u[k] + c2 * v[k] + c3 * a[k]
+            wc[k] = ap * (c1 * u[k] + c4 * v[k] + c5 * a[k]) + alpha * v[k]
+            wk[k] = alpha * u[k]
+            u_lin[k] = 0.0
+        csr_matvec_add(m_csr[0], m_csr[1], m_csr[2], ws, u_lin)
+        csr_matvec_add(c_csr[0], c_csr[1], c_csr[2], wc, u_lin)
+        if alpha != 0.0:
+            csr_matvec_add(k_csr[0], k_csr[1], k_csr[2], wk, u_lin)
+            for i in range(nw):
+                for q in range(4):
+                    g = loc_old[i, q]
+                    if g >= 0:
+                        u_lin[g] -= alpha * shp_old[i, q] * P[i]
+        band_solve(cb, dinv, u_lin)
+        if nv > 0:
+            for k in range(nv):
+                zs[k] = c0 * z[k] + c2 * zd[k] + c3 * zdd[k]
+                zc[k] = ap * (c1 * z[k] + c4 * zd[k] + c5 * zdd[k]) + alpha * zd[k]
+            for r in range(nv):
+                acc = fg[r]
+                for k in range(nv):
+                    acc += mv[r, k] * zs[k] + cv[r, k] * zc[k] + alpha * kv[r, k] * z[k]
+                bv[r] = acc
+            for i in range(nw):
+                bv[wheel_dofs[i]] += alpha * P[i]
+            for r in range(nv):
+                acc = 0.0
+                for k in range(nv):
+                    acc += av_inv[r, k] * bv[k]
+                z_lin[r] = acc
+        # --- wheel positions, flexibilities, contact ---
+        for i in range(nw):
+            xi = wheel_x0[i] + speed * step * dt
+            locate(run_x, run_dofs, xi, loc[i], shp[i])
+            r_lin = 0.0
+            for q in range(4):
+                g = loc[i, q]
+                if g >= 0:
+                    r_lin += shp[i, q] * u_lin[g]
+            irr = np.interp(xi, irr_x, irr_r)
+            zw = z_lin[wheel_dofs[i]] if wheel_dofs[i] >= 0 else 0.0
+            d[i] = zw - r_lin - irr
+        if kind == PRESCRIBED:
+            P[:] = p_prescribed
+        else:
+            for i in range(nw):
+                for j in range(i, nw):
+                    gij = 0.0
+                    for p in range(4):
+                        if loc[i, p] < 0:
+                            continue
+                        for q in range(4):
+                            if loc[j, q] >= 0:
+                                gij += shp[i, p] * a_cols_t[loc[j, 4 + q], loc[i, p]] * shp[j, q]
+                    Q[i, j] = ap * (H[i, j] + gij)
+                    Q[j, i] = Q[i, j]
+            if solve_contact(kind, coef, tension, d, Q, P, tol) < 0:
+                return -step
+        # --- corrections ---
+        # A^-1 N^T P from the precomputed columns of A^-1 at the running-beam DOFs
+        rhs[:] = 0.0
+        for i in range(nw):
+            for q in range(4):
+                if loc[i, q] >= 0:
+                    f = shp[i, q] * P[i]
+                    col = a_cols_t[loc[i, 4 + q]]
+                    for k in range(n):
+                        rhs[k] += f * col[k]
+        for k in range(n):
+            u_new = u_lin[k] + ap * rhs[k]
+            a_new = c0 * (u_new - u[k]) - c2 * v[k] - c3 * a[k]
+            v[k] += dt * ((1 - gamma) * a[k] + gamma * a_new)
+            u[k] = u_new
+            a[k] = a_new
+        if nv > 0:
+            fw[:] = 0.0
+            for i in range(nw):
+                fw[wheel_dofs[i]] += P[i]
+            for r in range(nv):
+                acc = 0.0
+                for k in range(nv):
+                    acc += av_inv[r, k] * fw[k]
+                z_new = z_lin[r] - ap * acc
+                zdd_new = c0 * (z_new - z[r]) - c2 * zd[r] - c3 * zdd[r]
+                zd[r] += dt * ((1 - gamma) * zdd[r] + gamma * zdd_new)
+                z[r] = z_new
+                zdd[r] = zdd_new
+        for i in range(nw):
+            loc_old[i] = loc[i]
+            shp_old[i] = shp[i]
+        # --- record ---
+        if step % record_every == 0 and rec < out_t.size:
+            out_t[rec] = step * dt
+            for k in range(deck_dofs.size):
+                g = deck_dofs[k]
+                out_deck[rec, k] = u[g] if g >= 0 else 0.0
+                out_deck_acc[rec, k] = a[g] if g >= 0 else 0.0
+            for i in range(nw):
+                out_p[rec, i] = P[i]
+                r = 0.0
+                for q in range(4):
+                    g = loc[i, q]
+                    if g >= 0:
+                        r += shp[i, q] * u[g]
+                out_rail[rec, i] = r
+            for k in range(body_dofs.size):
+                out_body_acc[rec, k] = zdd[body_dofs[k]]
+            rec += 1
+    return rec

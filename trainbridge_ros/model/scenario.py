@@ -1,0 +1,166 @@
+"""Load, override and validate a scenario (a ROS 2 params file), before any work is done."""
+
+from __future__ import annotations
+
+import difflib
+import os
+import re
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import ConfigError
+from .schema import SCHEMA, coerce
+
+PACKAGE = "trainbridge_ros"
+
+
+class _Yaml12Loader(yaml.SafeLoader):
+    """SafeLoader that also reads 2.0e6 / 1e-4 as floats (YAML 1.2, as the ROS 2 parser does)."""
+
+
+_Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+][0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+VEHICLE_SECTIONS = {"passenger_car": "car", "moving_force": "moving_force", "sprung_mass": "sprung_mass"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: flat dotted keys to values, plus where it came from."""
+
+    values: Mapping[str, Any]
+    source: str = ""
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> Any:
+        return self.values[key]
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self.values.get(key, default)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A new validated scenario with some keys replaced."""
+        merged = dict(self.values)
+        merged.update(overrides)
+        return validate(merged, self.source + " (+overrides)" if overrides else self.source)
+
+
+def config_dir() -> Path:
+    """The folder holding the shipped scenarios: ament share dir, venv share dir, or the source tree."""
+    candidates = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        candidates.append(Path(get_package_share_directory(PACKAGE)) / "config")
+    except Exception:  # noqa: BLE001 - ament index absent or package not registered: fall back
+        pass
+    candidates.append(Path(sys.prefix) / "share" / PACKAGE / "config")
+    candidates.append(Path(__file__).resolve().parents[2] / "config")
+    for c in candidates:
+        if c.is_dir():
+            return c
+    raise FileNotFoundError(f"no config folder found; looked in {', '.join(map(str, candidates))}")
+
+
+def resolve_path(name: str | os.PathLike) -> Path:
+    """A scenario path as given, or a bare name ('single_span') looked up in the shipped config folder."""
+    p = Path(name)
+    if p.is_file():
+        return p
+    stem = p.name if p.suffix else p.name + ".yaml"
+    shipped = config_dir() / stem
+    if shipped.is_file():
+        return shipped
+    raise FileNotFoundError(f"scenario file {name!s} not found (nor {shipped})")
+
+
+def flatten_params_file(doc: Any, source: str) -> dict[str, Any]:
+    """Flatten a ROS 2 params file (``node: {ros__parameters: {...}}``) into dotted keys."""
+    if not isinstance(doc, dict) or len(doc) != 1:
+        raise ConfigError("<root>", type(doc).__name__, "a params file with one node entry (e.g. '/**:')", source)
+    (node_entry,) = doc.values()
+    if not isinstance(node_entry, dict) or "ros__parameters" not in node_entry:
+        raise ConfigError("<root>", list(node_entry) if isinstance(node_entry, dict) else node_entry,
+                          "a mapping with 'ros__parameters'", source)
+    flat: dict[str, Any] = {}
+
+    def walk(prefix: str, d: Any) -> None:
+        for k, v in d.items():
+            key = f"{prefix}.{k}" if prefix else str(k)
+            if isinstance(v, dict):
+                walk(key, v)
+            else:
+                flat[key] = v
+
+    walk("", node_entry["ros__parameters"])
+    return flat
+
+
+def load_scenario(path: str | os.PathLike, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Read a scenario file, apply overrides (dotted keys), validate everything."""
+    p = resolve_path(path)
+    try:
+        doc = yaml.load(p.read_text(), Loader=_Yaml12Loader)  # noqa: S506 - safe loader subclass
+    except yaml.YAMLError as exc:
+        raise ConfigError("<file>", str(p), f"valid YAML ({exc})", str(p)) from exc
+    flat = flatten_params_file(doc, str(p))
+    flat.update(overrides or {})
+    return validate(flat, str(p))
+
+
+def validate(flat: Mapping[str, Any], source: str = "") -> Scenario:
+    """Type, range and cross-field checks; raises ConfigError naming the first bad key."""
+    for key in flat:
+        if key not in SCHEMA:
+            near = difflib.get_close_matches(key, SCHEMA.keys(), n=1)
+            hint = f"; did you mean {near[0]}?" if near else ""
+            raise ConfigError(key, flat[key], f"not a known key{hint}", source)
+    vehicle = flat.get("train.vehicle")
+    if vehicle is None:
+        raise ConfigError("train.vehicle", None, "required", source)
+    vehicle = coerce("train.vehicle", vehicle, source)
+    active = VEHICLE_SECTIONS[vehicle]
+    values: dict[str, Any] = {}
+    for key, p in SCHEMA.items():
+        section = key.split(".")[0]
+        required = (not p.section) or section == active
+        if key not in flat:
+            if required:
+                raise ConfigError(key, None, f"missing; required ({p.doc}): {p.describe()}", source)
+            continue
+        values[key] = coerce(key, flat[key], source)
+    _cross_checks(values, source)
+    return Scenario(values=values, source=source)
+
+
+def _cross_checks(v: dict[str, Any], source: str) -> None:
+    n_supports = len(v["bridge.span_lengths_m"]) + 1
+    for key in ("bridge.support_kinds", "bridge.support_stiffness_n_per_m", "bridge.support_damping_ns_per_m"):
+        if len(v[key]) != n_supports:
+            raise ConfigError(key, v[key], f"{n_supports} entries (one per support: spans + 1)", source)
+    for i, kind in enumerate(v["bridge.support_kinds"]):
+        if kind not in ("rigid", "spring"):
+            raise ConfigError("bridge.support_kinds", v["bridge.support_kinds"], "each entry rigid or spring", source)
+        if kind == "spring" and v["bridge.support_stiffness_n_per_m"][i] <= 0:
+            raise ConfigError("bridge.support_stiffness_n_per_m", v["bridge.support_stiffness_n_per_m"],
+                              f"> 0 at support {i} (kind spring)", source)
+    modes = v["bridge.damping_modes"]
+    if len(modes) != 2 or modes[0] >= modes[1] or any(m != int(m) for m in modes):
+        raise ConfigError("bridge.damping_modes", modes, "two increasing whole mode numbers, e.g. [1, 2]", source)
+    if v["irregularity.wavelength_min_m"] >= v["irregularity.wavelength_max_m"]:
+        raise ConfigError("irregularity.wavelength_min_m", v["irregularity.wavelength_min_m"],
+                          f"< irregularity.wavelength_max_m = {v['irregularity.wavelength_max_m']}", source)
+    if v["train.vehicle"] == "passenger_car":
+        if v["car.bogie_centres_m"] + v["car.wheelbase_m"] >= v["car.length_m"]:
+            raise ConfigError("car.bogie_centres_m", v["car.bogie_centres_m"],
+                              f"bogie_centres + wheelbase < car.length_m = {v['car.length_m']}", source)

@@ -1,0 +1,128 @@
+"""The monolithic reference solver: the whole train–track–bridge system in one process, no ROS."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import core
+from .errors import SolverError
+from .integrator import banded_cholesky, banded_inverse_columns
+from .metrics import impact_factor, rissb_verdict, wheel_load_metrics, wheel_window
+from .static import initial_state, static_reference
+from .system import System
+
+CHUNK_STEPS = 2000
+NEWTON_TOL = 1e-9  # relative to the largest static wheel load
+
+
+@dataclass
+class RunResult:
+    """Time histories and headline numbers of one run. Deflections positive downward [m]."""
+
+    t: np.ndarray  # (n_t,) [s]
+    deck_x: np.ndarray  # (n_deck,) [m]
+    deck_deflection: np.ndarray  # (n_t, n_deck) [m]
+    deck_acceleration: np.ndarray  # (n_t, n_deck) [m/s^2]
+    wheel_loads: np.ndarray  # (n_t, n_wheels) [N]
+    rail_deflection: np.ndarray  # (n_t, n_wheels) under each wheel [m]
+    body_acceleration: np.ndarray  # (n_t, n_bodies) [m/s^2]
+    wheel_x: np.ndarray  # (n_t, n_wheels) [m]
+    static_loads: np.ndarray  # (n_wheels,) [N]
+    static_deck_envelope: np.ndarray  # (n_deck,) [m]
+    wheel_names: list[str]
+    metrics: dict[str, float | str] = field(default_factory=dict)
+
+
+class CoupledStepper:
+    """Owns the factorised matrices and the state; advances the coupled system in chunks."""
+
+    def __init__(self, sy: System) -> None:
+        st, veh = sy.structure, sy.vehicle
+        self.sy = sy
+        sch = sy.scheme
+        self.coeffs = sch.coefficients()
+        self.cb = banded_cholesky(sch.effective(st.M, st.C, st.K))
+        self.dinv = 1.0 / self.cb[-1]
+        self.csr = tuple((A.data, A.indices.astype(np.int64), A.indptr.astype(np.int64))
+                         for A in (st.M.tocsr(), st.C.tocsr(), st.K.tocsr()))
+        self.a_cols = banded_inverse_columns(self.cb, st.run_dofs.ravel())
+        if veh.n_dof:
+            self.av_inv = np.linalg.inv(sch.effective(veh.M, veh.C, veh.K))
+        else:
+            self.av_inv = np.zeros((0, 0))
+        self.state = initial_state(sy)
+        self.step = 0
+        self.tol = NEWTON_TOL * float(np.max(veh.static_loads))
+
+    def advance(self, n_steps: int, out: dict[str, np.ndarray], rec: int, record_every: int) -> int:
+        """Advance n_steps, recording into `out` from row rec; returns the next row."""
+        sy, st, veh, s = self.sy, self.sy.structure, self.sy.vehicle, self.state
+        c = sy.contact
+        new_rec = core.run_steps(
+            self.step, n_steps, self.coeffs, self.cb, self.dinv, self.csr[0], self.csr[1], self.csr[2],
+            st.run_x, st.run_dofs.astype(np.int64), self.a_cols,
+            self.av_inv, veh.M, veh.C, veh.K, veh.f_gravity, veh.wheel_dofs.astype(np.int64), sy.wheel_x0,
+            sy.speed, c.kind, c.coefficient, c.allow_tension, veh.static_loads, sy.irr_x, sy.irr_r,
+            s["u"], s["v"], s["a"], s["z"], s["zd"], s["zdd"], s["P"], record_every, rec,
+            st.deck_w_dofs.astype(np.int64), veh.body_dofs.astype(np.int64),
+            out["t"], out["deck"], out["deck_acc"], out["p"], out["rail"], out["body_acc"], self.tol)
+        if new_rec < 0:
+            raise SolverError(f"wheel-rail contact iteration did not converge at step {-new_rec} "
+                              f"(t = {-new_rec * sy.dt:.5f} s); reduce solver.time_step_s")
+        self.step += n_steps
+        return new_rec
+
+
+def allocate(sy: System, n_rec: int) -> dict[str, np.ndarray]:
+    """Output buffers of the core."""
+    nd, nw, nb = len(sy.structure.deck_nodes), sy.vehicle.n_wheels, len(sy.vehicle.body_dofs)
+    return {"t": np.zeros(n_rec), "deck": np.zeros((n_rec, nd)), "deck_acc": np.zeros((n_rec, nd)),
+            "p": np.zeros((n_rec, nw)), "rail": np.zeros((n_rec, nw)), "body_acc": np.zeros((n_rec, nb))}
+
+
+def run(sy: System, progress: Callable[[float], None] | None = None) -> RunResult:
+    """Integrate the whole pass and evaluate its metrics."""
+    sc = sy.scenario
+    every = sc["solver.record_every"]
+    n_rec = sy.n_steps // every
+    out = allocate(sy, n_rec)
+    stepper = CoupledStepper(sy)
+    rec, done = 0, 0
+    while done < sy.n_steps:
+        n = min(CHUNK_STEPS, sy.n_steps - done)
+        rec = stepper.advance(n, out, rec, every)
+        done += n
+        if progress:
+            progress(done / sy.n_steps)
+    return finish(sy, out, rec)
+
+
+def finish(sy: System, out: dict[str, np.ndarray], n_rec: int) -> RunResult:
+    """Wrap recorded buffers into a RunResult with metrics."""
+    sc, st, veh = sy.scenario, sy.structure, sy.vehicle
+    t = out["t"][:n_rec]
+    wx = sy.wheel_x(t)
+    ref = static_reference(sy, sc["metrics.static_position_step_m"])
+    deck = out["deck"][:n_rec]
+    window = wheel_window(wx, st.bridge_start, st.bridge_end, sc["metrics.wheel_window_margin_m"])
+    node = int(np.argmax(deck.max(axis=0)))
+    m: dict[str, float | str] = {
+        "speed_kmh": sc["train.speed_kmh"],
+        "max_deflection_m": float(deck.max()),
+        "max_deflection_x_m": float(st.deck_x[node]),
+        "static_deflection_m": ref["max"],
+        "static_deflection_x_m": ref["x"],
+        "impact_factor": impact_factor(float(deck.max()), ref["max"]),
+        "max_deck_accel_ms2": float(np.abs(out["deck_acc"][:n_rec]).max()),
+        "max_body_accel_ms2": float(np.abs(out["body_acc"][:n_rec]).max()) if len(veh.body_dofs) else 0.0,
+    }
+    m.update(wheel_load_metrics(out["p"][:n_rec], veh.static_loads, window))
+    limit = sc["metrics.unloading_limit"]
+    m["rissb_verdict"] = rissb_verdict(m["unloading_rate"], limit)
+    return RunResult(t=t, deck_x=st.deck_x, deck_deflection=deck, deck_acceleration=out["deck_acc"][:n_rec],
+                     wheel_loads=out["p"][:n_rec], rail_deflection=out["rail"][:n_rec],
+                     body_acceleration=out["body_acc"][:n_rec], wheel_x=wx, static_loads=veh.static_loads,
+                     static_deck_envelope=ref["envelope"], wheel_names=veh.wheel_names, metrics=m)
