@@ -26,14 +26,14 @@
       wheelbase_m: 2.6               # Appendix I
       bogie_centres_m: 16.8          # Appendix I
       length_m: 24.71                # Appendix I
-      rail_share: 0.5                # ASSUMED: vertical model of one rail and one girder carries half the car
+      load_share: 1.0                # the paper's static formula (0.5 W_car L^3/192EI) puts the whole car on the girder
     track:
       enabled: true
       approach_length_m: 60.0        # paper §3.2: 96 x 1.25 m track segments, split evenly before/after
       exit_length_m: 60.0
       segment_length_m: 1.25         # paper §3.2
       rail_elements_per_segment: 1
-      support_stiffness_n_per_m: 200.0e6   # ASSUMED: the paper's 200 MN/m "pad, fastener and ballast" value, per support
+      support_stiffness_n_per_m: 200.0e6   # ASSUMED: the paper's 200 MN/m "pad, fastener and ballast" value, per support (both rails)
       support_damping_ns_per_m: 1.0e5      # ASSUMED: pad+ballast damping of about two sleeper supports (Zhai 2020: ~5e4 each)
       deck_connection_stiffness_n_per_m: 200.0e6  # paper §3.2 / Fig. 4b: rail to deck 200 MN/m
       deck_connection_damping_ns_per_m: 5.0e4     # ASSUMED: one rail-pad damper (Zhai 2020: ~5e4 N s/m)
@@ -41,6 +41,7 @@
       youngs_modulus_pa: 210.0e9     # ASSUMED: rail steel
       second_moment_m4: 3.038e-5     # ASSUMED: 60E1 (UIC60) rail, EN 13674-1
       mass_per_length_kg_per_m: 60.21  # ASSUMED: 60E1 rail, EN 13674-1
+      count: 2                       # both rails lumped into one beam (full-car vertical model)
     bridge:
       span_lengths_m: [6.57]         # Table 1
       youngs_modulus_pa: 200.0e9     # Table 1
@@ -56,6 +57,7 @@
     contact:
       model: hertz
       wheel_radius_m: 0.46           # ASSUMED: 920 mm passenger wheel; Hertz constant from Zhai's fit (contact.py)
+      wheels_per_contact: 2          # a wheelset's two wheels in parallel (full-car vertical model)
       linear_stiffness_n_per_m: 0.0  # linear option only: 0 = Hertz linearised at the static wheel load
       allow_tension: false
     irregularity:

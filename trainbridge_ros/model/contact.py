@@ -54,7 +54,8 @@ def build_contact(sc: Scenario, static_load: float, prescribed: bool) -> Contact
     """Contact law of the scenario; linear stiffness 0 means Hertz linearised at the static load."""
     if prescribed:
         return ContactLaw(PRESCRIBED, 0.0, True)
-    c_h = hertz_coefficient(sc["contact.wheel_radius_m"])
+    # n wheels in parallel at one penetration: P = n C_H delta^1.5
+    c_h = sc["contact.wheels_per_contact"] * hertz_coefficient(sc["contact.wheel_radius_m"])
     if sc["contact.model"] == "hertz":
         return ContactLaw(HERTZ, c_h, False)
     k = sc["contact.linear_stiffness_n_per_m"] or ContactLaw(HERTZ, c_h, False).stiffness(static_load)

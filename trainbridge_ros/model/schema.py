@@ -61,8 +61,8 @@ SCHEMA: dict[str, Param] = {
     "car.wheelbase_m": Param("float", "bogie wheelbase [m]", section="passenger_car", **POS),
     "car.bogie_centres_m": Param("float", "distance between bogie centres [m]", section="passenger_car", **POS),
     "car.length_m": Param("float", "car length over couplers [m]", section="passenger_car", **POS),
-    "car.rail_share": Param("float", "fraction of the car carried by the modelled rail", section="passenger_car",
-                            low=0.0, high=1.0, low_open=True),
+    "car.load_share": Param("float", "fraction of the car carried by the modelled girder and rails",
+                            section="passenger_car", low=0.0, high=1.0, low_open=True),
     # --- verification vehicles ---
     "moving_force.force_n": Param("float", "constant moving force [N]", section="moving_force", **POS),
     "sprung_mass.mass_kg": Param("float", "sprung mass [kg]", section="sprung_mass", **POS),
@@ -83,6 +83,7 @@ SCHEMA: dict[str, Param] = {
     "rail.youngs_modulus_pa": Param("float", "rail Young's modulus [Pa]", **POS),
     "rail.second_moment_m4": Param("float", "rail second moment of area [m^4]", **POS),
     "rail.mass_per_length_kg_per_m": Param("float", "rail mass per length [kg/m]", **POS),
+    "rail.count": Param("int", "rails lumped into the modelled rail beam", low=1, high=2),
     # --- bridge ---
     "bridge.span_lengths_m": Param("float_list", "span lengths [m]", **POS),
     "bridge.youngs_modulus_pa": Param("float", "deck Young's modulus [Pa]", **POS),
@@ -103,6 +104,8 @@ SCHEMA: dict[str, Param] = {
     "contact.wheel_radius_m": Param("float", "wheel rolling radius [m]", low=0.2, high=0.8),
     "contact.linear_stiffness_n_per_m": Param("float", "linear contact stiffness; 0 = Hertz linearised at static load",
                                               **NONNEG),
+    "contact.wheels_per_contact": Param("int", "wheels lumped into one contact (Hertz springs in parallel)",
+                                        low=1, high=2),
     "contact.allow_tension": Param("bool", "linear contact may pull (verification only)"),
     # --- irregularity ---
     "irregularity.random": Param("bool", "add a random vertical profile from the PSD"),

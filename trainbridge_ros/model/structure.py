@@ -131,8 +131,9 @@ def build_structure(sc: Scenario) -> Structure:
         ])
         rail_x = np.concatenate([app_x[:-1], on_bridge, exit_x])
         rail_ids = asm.add_nodes(rail_x, RAIL)
-        asm.beam(rail_ids, sc["rail.youngs_modulus_pa"] * sc["rail.second_moment_m4"],
-                 sc["rail.mass_per_length_kg_per_m"])
+        n_rails = sc["rail.count"]
+        asm.beam(rail_ids, n_rails * sc["rail.youngs_modulus_pa"] * sc["rail.second_moment_m4"],
+                 n_rails * sc["rail.mass_per_length_kg_per_m"])
         k_s, c_s = sc["track.support_stiffness_n_per_m"], sc["track.support_damping_ns_per_m"]
         k_d, c_d = sc["track.deck_connection_stiffness_n_per_m"], sc["track.deck_connection_damping_ns_per_m"]
         n_app_nodes = len(app_x) - 1

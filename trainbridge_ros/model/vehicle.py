@@ -2,7 +2,7 @@
 
 Vertical DOFs are positive downward (as deflections are); pitch DOFs are such that a point at
 signed offset s (forward positive) of a body moves z + s*theta. The paper's car (Appendix I) is
-modelled as the symmetric half that one rail carries (``car.rail_share``).
+modelled with the share of it that the modelled girder carries (``car.load_share``).
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ def build_vehicle(sc: Scenario) -> Vehicle:
 
 
 def _passenger_train(sc: Scenario) -> Vehicle:
-    share = sc["car.rail_share"]
+    share = sc["car.load_share"]
     bc, wb, length = sc["car.bogie_centres_m"], sc["car.wheelbase_m"], sc["car.length_m"]
     k2 = share * sc["car.secondary_count_per_bogie"] * sc["car.secondary_stiffness_n_per_m"]
     c2 = share * sc["car.secondary_count_per_bogie"] * sc["car.secondary_damping_ns_per_m"]
