@@ -47,6 +47,18 @@ def csr_matvec_add(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, x:
 
 
 @nb.njit(cache=True)
+def csr_matvec2_add(data_a: np.ndarray, data_b: np.ndarray, indices: np.ndarray, indptr: np.ndarray,
+                    x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
+    """out += A x + B y for two matrices stored on one CSR pattern."""
+    for i in range(indptr.size - 1):
+        s = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            k = indices[p]
+            s += data_a[p] * x[k] + data_b[p] * y[k]
+        out[i] += s
+
+
+@nb.njit(cache=True)
 def dense_solve(J: np.ndarray, r: np.ndarray) -> None:
     """Solve J x = r in place (r becomes x; J is destroyed): Gaussian elimination, partial pivoting."""
     n = r.size
@@ -111,35 +123,38 @@ def contact_force(kind: int, coef: float, tension: bool, delta: float) -> tuple[
 @nb.njit(cache=True)
 def solve_contact(kind: int, coef: float, tension: bool, d: np.ndarray, Q: np.ndarray, P: np.ndarray,
                   tol: float) -> int:
-    """Newton on P = f(d - Q P); P holds the initial guess and the answer. Returns iterations (-1: failed)."""
+    """Newton on P = f(d - Q P) until the force residual < tol [N]; P holds the guess and the answer.
+
+    Returns the number of updates (-1: not converged).
+    """
     nw = d.size
     J = np.empty((nw, nw))
     R = np.empty(nw)
     for it in range(MAX_NEWTON):
+        res = 0.0
         for i in range(nw):
             delta = d[i]
             for j in range(nw):
                 delta -= Q[i, j] * P[j]
             f, df = contact_force(kind, coef, tension, delta)
             R[i] = P[i] - f
+            res = max(res, abs(R[i]))
             for j in range(nw):
                 J[i, j] = df * Q[i, j]
             J[i, i] += 1.0
+        if res < tol:  # force residual [N] small enough: the last update converged
+            return it
         dense_solve(J, R)
-        big = 0.0
         for i in range(nw):
             P[i] -= R[i]
-            big = max(big, abs(R[i]))
-        if big < tol:
-            return it + 1
     return -1
 
 
 @nb.njit(cache=True)
 def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
-              cb: np.ndarray, dinv: np.ndarray, m_csr: tuple, c_csr: tuple, k_csr: tuple,
+              cb: np.ndarray, dinv: np.ndarray, mc_csr: tuple, k_csr: tuple,
               run_x: np.ndarray, run_dofs: np.ndarray, a_cols_t: np.ndarray,
-              av_inv: np.ndarray, mv: np.ndarray, cv: np.ndarray, kv: np.ndarray, fg: np.ndarray,
+              av_inv: np.ndarray, mv_csr: tuple, cv_csr: tuple, kv_csr: tuple, fg: np.ndarray,
               wheel_dofs: np.ndarray, wheel_x0: np.ndarray, speed: float,
               kind: int, coef: float, tension: bool, p_prescribed: np.ndarray,
               irr_x: np.ndarray, irr_r: np.ndarray,
@@ -168,6 +183,7 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
                 H[i, j] = av_inv[wheel_dofs[i], wheel_dofs[j]]
     Q = np.empty((nw, nw))
     d = np.empty(nw)
+    P_old = P.copy()
     n = u.size
     ws = np.empty(n)
     wc = np.empty(n)
@@ -178,7 +194,7 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
     bv = np.empty(nv)
     zs = np.empty(nv)
     zc = np.empty(nv)
-    fw = np.empty(nv)
+    zk = np.empty(nv)
     for s in range(n_steps):
         step = step0 + s + 1
         # --- linear predictors ---
@@ -187,8 +203,7 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
             wc[k] = ap * (c1 * u[k] + c4 * v[k] + c5 * a[k]) + alpha * v[k]
             wk[k] = alpha * u[k]
             u_lin[k] = 0.0
-        csr_matvec_add(m_csr[0], m_csr[1], m_csr[2], ws, u_lin)
-        csr_matvec_add(c_csr[0], c_csr[1], c_csr[2], wc, u_lin)
+        csr_matvec2_add(mc_csr[0], mc_csr[1], mc_csr[2], mc_csr[3], ws, wc, u_lin)
         if alpha != 0.0:
             csr_matvec_add(k_csr[0], k_csr[1], k_csr[2], wk, u_lin)
             for i in range(nw):
@@ -201,13 +216,15 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
             for k in range(nv):
                 zs[k] = c0 * z[k] + c2 * zd[k] + c3 * zdd[k]
                 zc[k] = ap * (c1 * z[k] + c4 * zd[k] + c5 * zdd[k]) + alpha * zd[k]
-            for r in range(nv):
-                acc = fg[r]
+            bv[:] = fg
+            csr_matvec_add(mv_csr[0], mv_csr[1], mv_csr[2], zs, bv)
+            csr_matvec_add(cv_csr[0], cv_csr[1], cv_csr[2], zc, bv)
+            if alpha != 0.0:
                 for k in range(nv):
-                    acc += mv[r, k] * zs[k] + cv[r, k] * zc[k] + alpha * kv[r, k] * z[k]
-                bv[r] = acc
-            for i in range(nw):
-                bv[wheel_dofs[i]] += alpha * P[i]
+                    zk[k] = alpha * z[k]
+                csr_matvec_add(kv_csr[0], kv_csr[1], kv_csr[2], zk, bv)
+                for i in range(nw):
+                    bv[wheel_dofs[i]] += alpha * P[i]
             for r in range(nv):
                 acc = 0.0
                 for k in range(nv):
@@ -239,6 +256,11 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
                                 gij += shp[i, p] * a_cols_t[loc[j, 4 + q], loc[i, p]] * shp[j, q]
                     Q[i, j] = ap * (H[i, j] + gij)
                     Q[j, i] = Q[i, j]
+            # initial guess: linear extrapolation of the last two steps' forces
+            for i in range(nw):
+                p_prev = P[i]
+                P[i] = max(2.0 * P[i] - P_old[i], 0.0)
+                P_old[i] = p_prev
             if solve_contact(kind, coef, tension, d, Q, P, tol) < 0:
                 return -step
         # --- corrections ---
@@ -258,14 +280,13 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
             u[k] = u_new
             a[k] = a_new
         if nv > 0:
-            fw[:] = 0.0
-            for i in range(nw):
-                fw[wheel_dofs[i]] += P[i]
+            for i in range(nw):  # A_v^-1 S^T P from the wheel columns of the symmetric A_v^-1
+                f = ap * P[i]
+                row = av_inv[wheel_dofs[i]]
+                for r in range(nv):
+                    z_lin[r] -= f * row[r]
             for r in range(nv):
-                acc = 0.0
-                for k in range(nv):
-                    acc += av_inv[r, k] * fw[k]
-                z_new = z_lin[r] - ap * acc
+                z_new = z_lin[r]
                 zdd_new = c0 * (z_new - z[r]) - c2 * zd[r] - c3 * zdd[r]
                 zd[r] += dt * ((1 - gamma) * zdd[r] + gamma * zdd_new)
                 z[r] = z_new

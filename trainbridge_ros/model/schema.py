@@ -37,6 +37,7 @@ class Param:
 
 POS = {"low": 0.0, "low_open": True}
 NONNEG = {"low": 0.0}
+CAR = "passenger_car"
 
 SCHEMA: dict[str, Param] = {
     "scenario.name": Param("str", "scenario label used in outputs"),
@@ -47,22 +48,22 @@ SCHEMA: dict[str, Param] = {
     "train.initial_gap_m": Param("float", "front wheelset distance before the first span at t=0 [m]", **NONNEG),
     "train.run_out_m": Param("float", "distance the last wheelset travels past the last span [m]", **NONNEG),
     # --- passenger car (paper Appendix I) ---
-    "car.body_mass_kg": Param("float", "car body mass [kg]", section="passenger_car", **POS),
-    "car.body_pitch_inertia_kgm2": Param("float", "car body pitch inertia [kg m^2]", section="passenger_car", **POS),
-    "car.bogie_mass_kg": Param("float", "bogie frame mass [kg]", section="passenger_car", **POS),
-    "car.bogie_pitch_inertia_kgm2": Param("float", "bogie pitch inertia [kg m^2]", section="passenger_car", **POS),
-    "car.wheelset_mass_kg": Param("float", "wheelset mass [kg]", section="passenger_car", **POS),
-    "car.secondary_stiffness_n_per_m": Param("float", "one secondary spring [N/m]", section="passenger_car", **POS),
-    "car.secondary_damping_ns_per_m": Param("float", "one secondary damper [N s/m]", section="passenger_car", **NONNEG),
-    "car.secondary_count_per_bogie": Param("int", "secondary springs/dampers per bogie", section="passenger_car", low=1),
-    "car.primary_stiffness_n_per_m": Param("float", "one primary spring, vertical [N/m]", section="passenger_car", **POS),
-    "car.primary_damping_ns_per_m": Param("float", "one primary damper, vertical [N s/m]", section="passenger_car", **NONNEG),
-    "car.primary_count_per_bogie": Param("int", "primary springs/dampers per bogie", section="passenger_car", low=1),
-    "car.wheelbase_m": Param("float", "bogie wheelbase [m]", section="passenger_car", **POS),
-    "car.bogie_centres_m": Param("float", "distance between bogie centres [m]", section="passenger_car", **POS),
-    "car.length_m": Param("float", "car length over couplers [m]", section="passenger_car", **POS),
+    "car.body_mass_kg": Param("float", "car body mass [kg]", section=CAR, **POS),
+    "car.body_pitch_inertia_kgm2": Param("float", "car body pitch inertia [kg m^2]", section=CAR, **POS),
+    "car.bogie_mass_kg": Param("float", "bogie frame mass [kg]", section=CAR, **POS),
+    "car.bogie_pitch_inertia_kgm2": Param("float", "bogie pitch inertia [kg m^2]", section=CAR, **POS),
+    "car.wheelset_mass_kg": Param("float", "wheelset mass [kg]", section=CAR, **POS),
+    "car.secondary_stiffness_n_per_m": Param("float", "one secondary spring [N/m]", section=CAR, **POS),
+    "car.secondary_damping_ns_per_m": Param("float", "one secondary damper [N s/m]", section=CAR, **NONNEG),
+    "car.secondary_count_per_bogie": Param("int", "secondary springs/dampers per bogie", section=CAR, low=1),
+    "car.primary_stiffness_n_per_m": Param("float", "one primary spring, vertical [N/m]", section=CAR, **POS),
+    "car.primary_damping_ns_per_m": Param("float", "one primary damper, vertical [N s/m]", section=CAR, **NONNEG),
+    "car.primary_count_per_bogie": Param("int", "primary springs/dampers per bogie", section=CAR, low=1),
+    "car.wheelbase_m": Param("float", "bogie wheelbase [m]", section=CAR, **POS),
+    "car.bogie_centres_m": Param("float", "distance between bogie centres [m]", section=CAR, **POS),
+    "car.length_m": Param("float", "car length over couplers [m]", section=CAR, **POS),
     "car.load_share": Param("float", "fraction of the car carried by the modelled girder and rails",
-                            section="passenger_car", low=0.0, high=1.0, low_open=True),
+                            section=CAR, low=0.0, high=1.0, low_open=True),
     # --- verification vehicles ---
     "moving_force.force_n": Param("float", "constant moving force [N]", section="moving_force", **POS),
     "sprung_mass.mass_kg": Param("float", "sprung mass [kg]", section="sprung_mass", **POS),

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import core
 from .errors import SolverError
@@ -46,8 +47,9 @@ class CoupledStepper:
         self.coeffs = sch.coefficients()
         self.cb = banded_cholesky(sch.effective(st.M, st.C, st.K))
         self.dinv = 1.0 / self.cb[-1]
-        self.csr = tuple((A.data, A.indices.astype(np.int64), A.indptr.astype(np.int64))
-                         for A in (st.M.tocsr(), st.C.tocsr(), st.K.tocsr()))
+        self.mc_csr = _shared_csr(st.M, st.C)
+        self.k_csr = _csr(st.K)
+        self.vcsr = tuple(_csr(A) for A in (veh.M, veh.C, veh.K))
         self.a_cols = banded_inverse_columns(self.cb, st.run_dofs.ravel())
         if veh.n_dof:
             self.av_inv = np.linalg.inv(sch.effective(veh.M, veh.C, veh.K))
@@ -62,9 +64,9 @@ class CoupledStepper:
         sy, st, veh, s = self.sy, self.sy.structure, self.sy.vehicle, self.state
         c = sy.contact
         new_rec = core.run_steps(
-            self.step, n_steps, self.coeffs, self.cb, self.dinv, self.csr[0], self.csr[1], self.csr[2],
+            self.step, n_steps, self.coeffs, self.cb, self.dinv, self.mc_csr, self.k_csr,
             st.run_x, st.run_dofs.astype(np.int64), self.a_cols,
-            self.av_inv, veh.M, veh.C, veh.K, veh.f_gravity, veh.wheel_dofs.astype(np.int64), sy.wheel_x0,
+            self.av_inv, self.vcsr[0], self.vcsr[1], self.vcsr[2], veh.f_gravity, veh.wheel_dofs.astype(np.int64), sy.wheel_x0,
             sy.speed, c.kind, c.coefficient, c.allow_tension, veh.static_loads, sy.irr_x, sy.irr_r,
             s["u"], s["v"], s["a"], s["z"], s["zd"], s["zdd"], s["P"], record_every, rec,
             st.deck_w_dofs.astype(np.int64), veh.body_dofs.astype(np.int64),
@@ -74,6 +76,23 @@ class CoupledStepper:
                               f"(t = {-new_rec * sy.dt:.5f} s); reduce solver.time_step_s")
         self.step += n_steps
         return new_rec
+
+
+def _csr(A: sp.spmatrix | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(data, indices, indptr) of a matrix in CSR form, explicit zeros dropped, int64 indices."""
+    m = sp.csr_matrix(A)
+    m.eliminate_zeros()
+    return m.data, m.indices.astype(np.int64), m.indptr.astype(np.int64)
+
+
+def _shared_csr(A: sp.spmatrix, B: sp.spmatrix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(data_A, data_B, indices, indptr) of A and B on the union of their sparsity patterns."""
+    pattern = sp.csr_matrix((abs(sp.csr_matrix(A)) + abs(sp.csr_matrix(B))) != 0)
+    pattern.sort_indices()
+    rows, cols = np.repeat(np.arange(pattern.shape[0]), np.diff(pattern.indptr)), pattern.indices
+    data_a = np.asarray(sp.csr_matrix(A)[rows, cols]).ravel()
+    data_b = np.asarray(sp.csr_matrix(B)[rows, cols]).ravel()
+    return data_a, data_b, pattern.indices.astype(np.int64), pattern.indptr.astype(np.int64)
 
 
 def allocate(sy: System, n_rec: int) -> dict[str, np.ndarray]:

@@ -86,7 +86,7 @@ class _Assembler:
         return list(range(start, start + len(xs)))
 
     def beam(self, ids: list[int], ei: float, m: float) -> None:
-        self.elements.extend((a, b, ei, m) for a, b in zip(ids[:-1], ids[1:]))
+        self.elements.extend((a, b, ei, m) for a, b in zip(ids[:-1], ids[1:], strict=True))
 
 
 def build_structure(sc: Scenario) -> Structure:
@@ -114,7 +114,7 @@ def build_structure(sc: Scenario) -> Structure:
     # deck supports at span ends
     support_nodes = [deck_ids[i * n_el] for i in range(len(spans) + 1)]
     for nid, kind, k, c in zip(support_nodes, sc["bridge.support_kinds"], sc["bridge.support_stiffness_n_per_m"],
-                               sc["bridge.support_damping_ns_per_m"]):
+                               sc["bridge.support_damping_ns_per_m"], strict=True):
         if kind == "rigid":
             asm.fixed_w.add(nid)
         else:
@@ -127,7 +127,7 @@ def build_structure(sc: Scenario) -> Structure:
         app_x = np.linspace(0.0, x0, n_app * refine + 1)
         exit_x = np.linspace(bridge_end, bridge_end + sc["track.exit_length_m"], n_exit * refine + 1)
         on_bridge = np.concatenate([
-            np.linspace(a, b, refine + 1)[:-1] for a, b in zip(deck_x[:-1], deck_x[1:])
+            np.linspace(a, b, refine + 1)[:-1] for a, b in zip(deck_x[:-1], deck_x[1:], strict=True)
         ])
         rail_x = np.concatenate([app_x[:-1], on_bridge, exit_x])
         rail_ids = asm.add_nodes(rail_x, RAIL)

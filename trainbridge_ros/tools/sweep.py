@@ -102,8 +102,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
     """KEY=VALUE pairs, values parsed as YAML scalars/lists (so 5e-5, true, [1, 2] work)."""
-    from ..model.scenario import _Yaml12Loader
     import yaml
+
+    from ..model.scenario import _Yaml12Loader
 
     out = {}
     for item in items:
@@ -118,7 +119,9 @@ def print_headline(summary: dict[str, Any], rows: list[dict[str, Any]], out: Pat
     """The numbers a bridge engineer reads first."""
     print(f"scenario {summary['scenario']}: f1 = {summary['f1_closed_form_hz']:.3f} Hz (Eq. 8), "
           f"{summary['f1_fe_hz']:.3f} Hz (FE deck)")
-    print(f"  critical speed Eq. 9 (d = adjacent bogies): {summary['critical_speed_eq9_kmh'].get('adjacent_bogies', 0):.1f} km/h")
+    v_cr = summary["critical_speed_eq9_kmh"].get("adjacent_bogies")
+    if v_cr:
+        print(f"  critical speed Eq. 9 (d = adjacent bogies): {v_cr:.1f} km/h")
     if len(rows) == 1:
         r = rows[0]
         print(f"  at {r['speed_kmh']:g} km/h: impact factor {r['impact_factor']:.3f} "
@@ -126,9 +129,10 @@ def print_headline(summary: dict[str, Any], rows: list[dict[str, Any]], out: Pat
               f"dynamic factor {r['dynamic_factor']:.3f}, unloading {100 * r['unloading_rate']:.1f} % "
               f"-> RISSB {summary['rissb_verdict']}")
     else:
-        print(f"  peak impact factor {summary['peak_impact_factor']:.3f} at {summary['peak_impact_factor_speed_kmh']:g} km/h; "
-              f"peak dynamic factor {summary['peak_dynamic_factor']:.3f} at {summary['peak_dynamic_factor_speed_kmh']:g} km/h; "
-              f"peak unloading {100 * summary['peak_unloading_rate']:.1f} % -> RISSB {summary['rissb_verdict']}")
+        s = summary
+        print(f"  peak impact factor {s['peak_impact_factor']:.3f} at {s['peak_impact_factor_speed_kmh']:g} km/h; "
+              f"peak dynamic factor {s['peak_dynamic_factor']:.3f} at {s['peak_dynamic_factor_speed_kmh']:g} km/h; "
+              f"peak unloading {100 * s['peak_unloading_rate']:.1f} % -> RISSB {s['rissb_verdict']}")
     print(f"  wrote {out}/sweep.csv, summary.json and plots")
 
 
