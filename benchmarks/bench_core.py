@@ -55,7 +55,8 @@ def main() -> None:
     print(f"  median wall {wall * 1e3:.1f} ms (min {min(walls) * 1e3:.1f}, max {max(walls) * 1e3:.1f}) over {REPEATS}")
     print(f"  {1 / per_step:,.0f} steps/s, {per_step * 1e6:.1f} us/step, real-time factor {sim / wall:.1f} "
           f"(target >= 10)")
-    print(f"  baseline, interpreted step loop: {base * 1e6:.0f} us/step -> compiled core is {base / per_step:.0f}x faster")
+    print(f"  baseline, interpreted step loop: {base * 1e6:.0f} us/step "
+          f"-> compiled core is {base / per_step:.0f}x faster")
 
     speeds = parse_speeds("20:400:10")
     workers = os.cpu_count() or 1

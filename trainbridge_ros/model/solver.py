@@ -66,7 +66,8 @@ class CoupledStepper:
         new_rec = core.run_steps(
             self.step, n_steps, self.coeffs, self.cb, self.dinv, self.mc_csr, self.k_csr,
             st.run_x, st.run_dofs.astype(np.int64), self.a_cols,
-            self.av_inv, self.vcsr[0], self.vcsr[1], self.vcsr[2], veh.f_gravity, veh.wheel_dofs.astype(np.int64), sy.wheel_x0,
+            self.av_inv, self.vcsr[0], self.vcsr[1], self.vcsr[2], veh.f_gravity,
+            veh.wheel_dofs.astype(np.int64), sy.wheel_x0,
             sy.speed, c.kind, c.coefficient, c.allow_tension, veh.static_loads, sy.irr_x, sy.irr_r,
             s["u"], s["v"], s["a"], s["z"], s["zd"], s["zdd"], s["P"], record_every, rec,
             st.deck_w_dofs.astype(np.int64), veh.body_dofs.astype(np.int64),
