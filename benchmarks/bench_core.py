@@ -3,8 +3,8 @@
 
 Prints medians over repeats (the machine is noisy):
 - the coupled stepper on the single-span pass at 310 km/h, dt = 1e-4 s: steps/s and real-time factor
-  (simulated s per wall s), target >= 10; baseline: the same step loop interpreted by CPython
-  (numba's py_func of the outer loop), timed on a few hundred steps;
+  (simulated s per wall s), target >= 10; baseline: the same code interpreted by CPython
+  (NUMBA_DISABLE_JIT=1 in a subprocess), timed on a few hundred steps;
 - the 39-speed sweep 20:400:10 on all cores, target <= 60 s; baseline: the same sweep on one process.
 """
 
@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import os
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 from trainbridge_ros import api
-from trainbridge_ros.model import core
 from trainbridge_ros.model.solver import CoupledStepper, allocate
 from trainbridge_ros.model.system import build_system
 from trainbridge_ros.tools.sweep import parse_speeds
@@ -32,13 +34,15 @@ def time_pass(sy, n_steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def interpreted_step_time(sy) -> float:
-    compiled = core.run_steps
-    core.run_steps = compiled.py_func  # same algorithm, outer loop interpreted
-    try:
-        return time_pass(sy, BASELINE_STEPS) / BASELINE_STEPS
-    finally:
-        core.run_steps = compiled
+def interpreted_step_time() -> float:
+    """Seconds per step of the same code with numba disabled (fresh interpreter)."""
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    code = ("import sys; sys.path.insert(0, %r); import bench_core as b; from trainbridge_ros import api; "
+            "from trainbridge_ros.model.system import build_system; "
+            "sy = build_system(api.load('single_span')); print(b.time_pass(sy, b.BASELINE_STEPS))"
+            % str(Path(__file__).parent))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1]) / BASELINE_STEPS
 
 
 def main() -> None:
@@ -49,13 +53,13 @@ def main() -> None:
     wall = statistics.median(walls)
     sim = sy.n_steps * sy.dt
     per_step = wall / sy.n_steps
-    base = interpreted_step_time(sy)
+    base = interpreted_step_time()
     print(f"core: single span, 310 km/h, dt = 1e-4 s, {sy.n_steps} steps ({sim:.3f} s simulated), "
           f"{sy.structure.n_dof} structure + {sy.vehicle.n_dof} vehicle DOFs")
     print(f"  median wall {wall * 1e3:.1f} ms (min {min(walls) * 1e3:.1f}, max {max(walls) * 1e3:.1f}) over {REPEATS}")
     print(f"  {1 / per_step:,.0f} steps/s, {per_step * 1e6:.1f} us/step, real-time factor {sim / wall:.1f} "
           f"(target >= 10)")
-    print(f"  baseline, interpreted step loop: {base * 1e6:.0f} us/step "
+    print(f"  baseline, same code interpreted (numba off): {base * 1e6:.0f} us/step "
           f"-> compiled core is {base / per_step:.0f}x faster")
 
     speeds = parse_speeds("20:400:10")

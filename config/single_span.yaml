@@ -74,6 +74,8 @@
       scheme: newmark
       hht_alpha: -0.05
       record_every: 1
+    coupling:
+      substeps: 20                   # ROS graph: one vehicle<->bridge exchange per 20 steps (2 ms); exact, see docs/interfaces.md
     metrics:
       static_position_step_m: 0.02
       wheel_window_margin_m: 5.0     # ASSUMED: wheel-load metrics while a wheel is within 5 m of the span

@@ -151,6 +151,159 @@ def solve_contact(kind: int, coef: float, tension: bool, d: np.ndarray, Q: np.nd
 
 
 @nb.njit(cache=True)
+def wheel_shapes(run_x: np.ndarray, run_dofs: np.ndarray, wheel_x0: np.ndarray, travel: float,
+                 loc: np.ndarray, shp: np.ndarray) -> None:
+    """Element DOFs and shape values of every wheel after the train has moved `travel` metres."""
+    for i in range(wheel_x0.size):
+        locate(run_x, run_dofs, wheel_x0[i] + travel, loc[i], shp[i])
+
+
+@nb.njit(cache=True)
+def structure_predict(coeffs: np.ndarray, cb: np.ndarray, dinv: np.ndarray, mc_csr: tuple, k_csr: tuple,
+                      u: np.ndarray, v: np.ndarray, a: np.ndarray, loc_old: np.ndarray, shp_old: np.ndarray,
+                      p_old: np.ndarray, work: np.ndarray, u_lin: np.ndarray) -> None:
+    """u_lin = A^-1 b: the next displacement if the new contact forces were zero."""
+    c0, c1, c2, c3, c4, c5, alpha = coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4], coeffs[5], coeffs[6]
+    ap = 1.0 + alpha
+    n = u.size
+    ws, wc, wk = work[0], work[1], work[2]
+    for k in range(n):
+        ws[k] = c0 * u[k] + c2 * v[k] + c3 * a[k]
+        wc[k] = ap * (c1 * u[k] + c4 * v[k] + c5 * a[k]) + alpha * v[k]
+        u_lin[k] = 0.0
+    csr_matvec2_add(mc_csr[0], mc_csr[1], mc_csr[2], mc_csr[3], ws, wc, u_lin)
+    if alpha != 0.0:
+        for k in range(n):
+            wk[k] = alpha * u[k]
+        csr_matvec_add(k_csr[0], k_csr[1], k_csr[2], wk, u_lin)
+        for i in range(p_old.size):
+            for q in range(4):
+                g = loc_old[i, q]
+                if g >= 0:
+                    u_lin[g] -= alpha * shp_old[i, q] * p_old[i]
+    band_solve(cb, dinv, u_lin)
+
+
+@nb.njit(cache=True)
+def structure_correct(coeffs: np.ndarray, a_cols_t: np.ndarray, loc: np.ndarray, shp: np.ndarray,
+                      P: np.ndarray, u_lin: np.ndarray, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+    """Add the response to the contact forces, A^-1 N^T P from precomputed columns, and update u, v, a."""
+    c0, c2, c3, alpha, gamma, dt = coeffs[0], coeffs[2], coeffs[3], coeffs[6], coeffs[7], coeffs[8]
+    ap = 1.0 + alpha
+    n = u.size
+    for i in range(P.size):
+        for q in range(4):
+            if loc[i, q] >= 0:
+                f = ap * shp[i, q] * P[i]
+                col = a_cols_t[loc[i, 4 + q]]
+                for k in range(n):
+                    u_lin[k] += f * col[k]
+    for k in range(n):
+        a_new = c0 * (u_lin[k] - u[k]) - c2 * v[k] - c3 * a[k]
+        v[k] += dt * ((1 - gamma) * a[k] + gamma * a_new)
+        u[k] = u_lin[k]
+        a[k] = a_new
+
+
+@nb.njit(cache=True)
+def structure_flexibility(a_cols_t: np.ndarray, loc: np.ndarray, shp: np.ndarray, ap: float, G: np.ndarray) -> None:
+    """G[i, j] = (1 + alpha) N_i A^-1 N_j^T: rail under wheel i per newton at wheel j, this step."""
+    nw = G.shape[0]
+    for i in range(nw):
+        for j in range(i, nw):
+            gij = 0.0
+            for p in range(4):
+                if loc[i, p] < 0:
+                    continue
+                for q in range(4):
+                    if loc[j, q] >= 0:
+                        gij += shp[i, p] * a_cols_t[loc[j, 4 + q], loc[i, p]] * shp[j, q]
+            G[i, j] = ap * gij
+            G[j, i] = ap * gij
+
+
+@nb.njit(cache=True)
+def point_values(loc: np.ndarray, shp: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+    """Running-beam deflection under every wheel."""
+    for i in range(out.size):
+        r = 0.0
+        for q in range(4):
+            g = loc[i, q]
+            if g >= 0:
+                r += shp[i, q] * u[g]
+        out[i] = r
+
+
+@nb.njit(cache=True)
+def vehicle_predict(coeffs: np.ndarray, av_inv: np.ndarray, mv_csr: tuple, cv_csr: tuple, kv_csr: tuple,
+                    fg: np.ndarray, wheel_dofs: np.ndarray, z: np.ndarray, zd: np.ndarray, zdd: np.ndarray,
+                    p_old: np.ndarray, work: np.ndarray, z_lin: np.ndarray) -> None:
+    """z_lin = A_v^-1 b_v: the vehicle's next displacement if the new contact forces were zero."""
+    c0, c1, c2, c3, c4, c5, alpha = coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4], coeffs[5], coeffs[6]
+    ap = 1.0 + alpha
+    nv = z.size
+    zs, zc, zk, bv = work[0], work[1], work[2], work[3]
+    for k in range(nv):
+        zs[k] = c0 * z[k] + c2 * zd[k] + c3 * zdd[k]
+        zc[k] = ap * (c1 * z[k] + c4 * zd[k] + c5 * zdd[k]) + alpha * zd[k]
+        bv[k] = fg[k]
+    csr_matvec_add(mv_csr[0], mv_csr[1], mv_csr[2], zs, bv)
+    csr_matvec_add(cv_csr[0], cv_csr[1], cv_csr[2], zc, bv)
+    if alpha != 0.0:
+        for k in range(nv):
+            zk[k] = alpha * z[k]
+        csr_matvec_add(kv_csr[0], kv_csr[1], kv_csr[2], zk, bv)
+        for i in range(wheel_dofs.size):
+            bv[wheel_dofs[i]] += alpha * p_old[i]
+    for r in range(nv):
+        acc = 0.0
+        for k in range(nv):
+            acc += av_inv[r, k] * bv[k]
+        z_lin[r] = acc
+
+
+@nb.njit(cache=True)
+def vehicle_correct(coeffs: np.ndarray, av_inv: np.ndarray, wheel_dofs: np.ndarray, P: np.ndarray,
+                    z_lin: np.ndarray, z: np.ndarray, zd: np.ndarray, zdd: np.ndarray) -> None:
+    """Subtract A_v^-1 S^T P (wheel columns of the symmetric A_v^-1) and update z, z', z''."""
+    c0, c2, c3, alpha, gamma, dt = coeffs[0], coeffs[2], coeffs[3], coeffs[6], coeffs[7], coeffs[8]
+    ap = 1.0 + alpha
+    for i in range(wheel_dofs.size):
+        f = ap * P[i]
+        row = av_inv[wheel_dofs[i]]
+        for r in range(z.size):
+            z_lin[r] -= f * row[r]
+    for r in range(z.size):
+        zdd_new = c0 * (z_lin[r] - z[r]) - c2 * zd[r] - c3 * zdd[r]
+        zd[r] += dt * ((1 - gamma) * zdd[r] + gamma * zdd_new)
+        z[r] = z_lin[r]
+        zdd[r] = zdd_new
+
+
+@nb.njit(cache=True)
+def contact_step(kind: int, coef: float, tension: bool, d: np.ndarray, Q: np.ndarray, P: np.ndarray,
+                 p_older: np.ndarray, p_prescribed: np.ndarray, tol: float) -> bool:
+    """New contact forces in P (holding the last ones on entry); p_older holds the ones before them."""
+    if kind == PRESCRIBED:
+        P[:] = p_prescribed
+        return True
+    for i in range(P.size):  # initial guess: linear extrapolation of the last two steps
+        last = P[i]
+        P[i] = max(2.0 * P[i] - p_older[i], 0.0)
+        p_older[i] = last
+    return solve_contact(kind, coef, tension, d, Q, P, tol) >= 0
+
+
+@nb.njit(cache=True)
+def wheel_gaps(z_lin: np.ndarray, wheel_dofs: np.ndarray, irr_x: np.ndarray, irr_r: np.ndarray,
+               wheel_x0: np.ndarray, travel: float, d: np.ndarray) -> None:
+    """d_i = predicted wheel displacement minus irregularity (the rail part is subtracted by the caller)."""
+    for i in range(d.size):
+        zw = z_lin[wheel_dofs[i]] if wheel_dofs[i] >= 0 else 0.0
+        d[i] = zw - np.interp(wheel_x0[i] + travel, irr_x, irr_r)
+
+
+@nb.njit(cache=True)
 def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
               cb: np.ndarray, dinv: np.ndarray, mc_csr: tuple, k_csr: tuple,
               run_x: np.ndarray, run_dofs: np.ndarray, a_cols_t: np.ndarray,
@@ -159,156 +312,62 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
               kind: int, coef: float, tension: bool, p_prescribed: np.ndarray,
               irr_x: np.ndarray, irr_r: np.ndarray,
               u: np.ndarray, v: np.ndarray, a: np.ndarray, z: np.ndarray, zd: np.ndarray, zdd: np.ndarray,
-              P: np.ndarray, record_every: int, rec0: int,
+              P: np.ndarray, p_older: np.ndarray, record_every: int, rec0: int,
               deck_dofs: np.ndarray, body_dofs: np.ndarray,
               out_t: np.ndarray, out_deck: np.ndarray, out_deck_acc: np.ndarray, out_p: np.ndarray,
               out_rail: np.ndarray, out_body_acc: np.ndarray, tol: float) -> int:
-    """Advance n_steps from global step index step0; returns the next record index (or -step on failure)."""
-    c0, c1, c2, c3, c4, c5, alpha, gamma, dt = (coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4],
-                                                coeffs[5], coeffs[6], coeffs[7], coeffs[8])
-    ap = 1.0 + alpha
-    nw = wheel_x0.size
-    nv = z.size
+    """Monolithic: advance n_steps from global step step0; returns the next record row (-step on failure)."""
+    dt, ap = coeffs[8], 1.0 + coeffs[6]
+    nw, nv, n = wheel_x0.size, z.size, u.size
     rec = rec0
     loc_old = np.empty((nw, 8), dtype=np.int64)
     shp_old = np.empty((nw, 4))
     loc = np.empty((nw, 8), dtype=np.int64)
     shp = np.empty((nw, 4))
-    for i in range(nw):
-        locate(run_x, run_dofs, wheel_x0[i] + speed * step0 * dt, loc_old[i], shp_old[i])
+    wheel_shapes(run_x, run_dofs, wheel_x0, speed * step0 * dt, loc_old, shp_old)
     H = np.zeros((nw, nw))
     for i in range(nw):
         for j in range(nw):
             if wheel_dofs[i] >= 0 and wheel_dofs[j] >= 0:
-                H[i, j] = av_inv[wheel_dofs[i], wheel_dofs[j]]
+                H[i, j] = ap * av_inv[wheel_dofs[i], wheel_dofs[j]]
     Q = np.empty((nw, nw))
     d = np.empty(nw)
-    P_old = P.copy()
-    n = u.size
-    ws = np.empty(n)
-    wc = np.empty(n)
-    wk = np.empty(n)
+    r = np.empty(nw)
+    work = np.empty((3, n))
+    vwork = np.empty((4, nv))
     u_lin = np.empty(n)
-    rhs = np.empty(n)
     z_lin = np.zeros(nv)
-    bv = np.empty(nv)
-    zs = np.empty(nv)
-    zc = np.empty(nv)
-    zk = np.empty(nv)
     for s in range(n_steps):
         step = step0 + s + 1
-        # --- linear predictors ---
-        for k in range(n):
-            ws[k] = c0 * u[k] + c2 * v[k] + c3 * a[k]
-            wc[k] = ap * (c1 * u[k] + c4 * v[k] + c5 * a[k]) + alpha * v[k]
-            wk[k] = alpha * u[k]
-            u_lin[k] = 0.0
-        csr_matvec2_add(mc_csr[0], mc_csr[1], mc_csr[2], mc_csr[3], ws, wc, u_lin)
-        if alpha != 0.0:
-            csr_matvec_add(k_csr[0], k_csr[1], k_csr[2], wk, u_lin)
-            for i in range(nw):
-                for q in range(4):
-                    g = loc_old[i, q]
-                    if g >= 0:
-                        u_lin[g] -= alpha * shp_old[i, q] * P[i]
-        band_solve(cb, dinv, u_lin)
+        travel = speed * step * dt
+        structure_predict(coeffs, cb, dinv, mc_csr, k_csr, u, v, a, loc_old, shp_old, P, work, u_lin)
         if nv > 0:
-            for k in range(nv):
-                zs[k] = c0 * z[k] + c2 * zd[k] + c3 * zdd[k]
-                zc[k] = ap * (c1 * z[k] + c4 * zd[k] + c5 * zdd[k]) + alpha * zd[k]
-            bv[:] = fg
-            csr_matvec_add(mv_csr[0], mv_csr[1], mv_csr[2], zs, bv)
-            csr_matvec_add(cv_csr[0], cv_csr[1], cv_csr[2], zc, bv)
-            if alpha != 0.0:
-                for k in range(nv):
-                    zk[k] = alpha * z[k]
-                csr_matvec_add(kv_csr[0], kv_csr[1], kv_csr[2], zk, bv)
-                for i in range(nw):
-                    bv[wheel_dofs[i]] += alpha * P[i]
-            for r in range(nv):
-                acc = 0.0
-                for k in range(nv):
-                    acc += av_inv[r, k] * bv[k]
-                z_lin[r] = acc
-        # --- wheel positions, flexibilities, contact ---
+            vehicle_predict(coeffs, av_inv, mv_csr, cv_csr, kv_csr, fg, wheel_dofs, z, zd, zdd, P, vwork, z_lin)
+        wheel_shapes(run_x, run_dofs, wheel_x0, travel, loc, shp)
+        point_values(loc, shp, u_lin, r)
+        wheel_gaps(z_lin, wheel_dofs, irr_x, irr_r, wheel_x0, travel, d)
         for i in range(nw):
-            xi = wheel_x0[i] + speed * step * dt
-            locate(run_x, run_dofs, xi, loc[i], shp[i])
-            r_lin = 0.0
-            for q in range(4):
-                g = loc[i, q]
-                if g >= 0:
-                    r_lin += shp[i, q] * u_lin[g]
-            irr = np.interp(xi, irr_x, irr_r)
-            zw = z_lin[wheel_dofs[i]] if wheel_dofs[i] >= 0 else 0.0
-            d[i] = zw - r_lin - irr
-        if kind == PRESCRIBED:
-            P[:] = p_prescribed
-        else:
+            d[i] -= r[i]
+        if kind != PRESCRIBED:
+            structure_flexibility(a_cols_t, loc, shp, ap, Q)
             for i in range(nw):
-                for j in range(i, nw):
-                    gij = 0.0
-                    for p in range(4):
-                        if loc[i, p] < 0:
-                            continue
-                        for q in range(4):
-                            if loc[j, q] >= 0:
-                                gij += shp[i, p] * a_cols_t[loc[j, 4 + q], loc[i, p]] * shp[j, q]
-                    Q[i, j] = ap * (H[i, j] + gij)
-                    Q[j, i] = Q[i, j]
-            # initial guess: linear extrapolation of the last two steps' forces
-            for i in range(nw):
-                p_prev = P[i]
-                P[i] = max(2.0 * P[i] - P_old[i], 0.0)
-                P_old[i] = p_prev
-            if solve_contact(kind, coef, tension, d, Q, P, tol) < 0:
-                return -step
-        # --- corrections ---
-        # A^-1 N^T P from the precomputed columns of A^-1 at the running-beam DOFs
-        rhs[:] = 0.0
-        for i in range(nw):
-            for q in range(4):
-                if loc[i, q] >= 0:
-                    f = shp[i, q] * P[i]
-                    col = a_cols_t[loc[i, 4 + q]]
-                    for k in range(n):
-                        rhs[k] += f * col[k]
-        for k in range(n):
-            u_new = u_lin[k] + ap * rhs[k]
-            a_new = c0 * (u_new - u[k]) - c2 * v[k] - c3 * a[k]
-            v[k] += dt * ((1 - gamma) * a[k] + gamma * a_new)
-            u[k] = u_new
-            a[k] = a_new
+                for j in range(nw):
+                    Q[i, j] += H[i, j]
+        if not contact_step(kind, coef, tension, d, Q, P, p_older, p_prescribed, tol):
+            return -step
+        structure_correct(coeffs, a_cols_t, loc, shp, P, u_lin, u, v, a)
         if nv > 0:
-            for i in range(nw):  # A_v^-1 S^T P from the wheel columns of the symmetric A_v^-1
-                f = ap * P[i]
-                row = av_inv[wheel_dofs[i]]
-                for r in range(nv):
-                    z_lin[r] -= f * row[r]
-            for r in range(nv):
-                z_new = z_lin[r]
-                zdd_new = c0 * (z_new - z[r]) - c2 * zd[r] - c3 * zdd[r]
-                zd[r] += dt * ((1 - gamma) * zdd[r] + gamma * zdd_new)
-                z[r] = z_new
-                zdd[r] = zdd_new
-        for i in range(nw):
-            loc_old[i] = loc[i]
-            shp_old[i] = shp[i]
-        # --- record ---
+            vehicle_correct(coeffs, av_inv, wheel_dofs, P, z_lin, z, zd, zdd)
+        loc_old[:] = loc
+        shp_old[:] = shp
         if step % record_every == 0 and rec < out_t.size:
             out_t[rec] = step * dt
             for k in range(deck_dofs.size):
                 g = deck_dofs[k]
                 out_deck[rec, k] = u[g] if g >= 0 else 0.0
                 out_deck_acc[rec, k] = a[g] if g >= 0 else 0.0
-            for i in range(nw):
-                out_p[rec, i] = P[i]
-                r = 0.0
-                for q in range(4):
-                    g = loc[i, q]
-                    if g >= 0:
-                        r += shp[i, q] * u[g]
-                out_rail[rec, i] = r
+            out_p[rec] = P
+            point_values(loc, shp, u, out_rail[rec])
             for k in range(body_dofs.size):
                 out_body_acc[rec, k] = zdd[body_dofs[k]]
             rec += 1

@@ -122,6 +122,9 @@ SCHEMA: dict[str, Param] = {
     "solver.scheme": Param("str", "implicit scheme", choices=("newmark", "hht")),
     "solver.hht_alpha": Param("float", "HHT-alpha parameter", low=-1.0 / 3.0, high=0.0),
     "solver.record_every": Param("int", "store every n-th step", low=1),
+    # --- ROS graph coupling ---
+    "coupling.substeps": Param("int", "integration steps per vehicle/bridge exchange in the ROS graph", low=1,
+                               high=200),
     # --- metrics ---
     "metrics.static_position_step_m": Param("float", "train position step of the static reference [m]", **POS),
     "metrics.wheel_window_margin_m": Param("float", "wheel-load metrics while a wheel is within this of a span [m]",

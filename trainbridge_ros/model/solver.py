@@ -69,7 +69,7 @@ class CoupledStepper:
             self.av_inv, self.vcsr[0], self.vcsr[1], self.vcsr[2], veh.f_gravity,
             veh.wheel_dofs.astype(np.int64), sy.wheel_x0,
             sy.speed, c.kind, c.coefficient, c.allow_tension, veh.static_loads, sy.irr_x, sy.irr_r,
-            s["u"], s["v"], s["a"], s["z"], s["zd"], s["zdd"], s["P"], record_every, rec,
+            s["u"], s["v"], s["a"], s["z"], s["zd"], s["zdd"], s["P"], s["P_older"], record_every, rec,
             st.deck_w_dofs.astype(np.int64), veh.body_dofs.astype(np.int64),
             out["t"], out["deck"], out["deck_acc"], out["p"], out["rail"], out["body_acc"], self.tol)
         if new_rec < 0:

@@ -52,7 +52,8 @@ def initial_state(sy: System) -> dict[str, np.ndarray]:
         z[wd] = zw
         z[free] = np.linalg.solve(veh.K[np.ix_(free, free)], veh.f_gravity[free] - veh.K[np.ix_(free, wd)] @ zw)
     zeros = np.zeros_like
-    return {"u": u, "v": zeros(u), "a": zeros(u), "z": z, "zd": zeros(z), "zdd": zeros(z), "P": P}
+    return {"u": u, "v": zeros(u), "a": zeros(u), "z": z, "zd": zeros(z), "zdd": zeros(z), "P": P,
+            "P_older": P.copy()}
 
 
 def static_reference(sy: System, step: float) -> dict[str, np.ndarray | float]:
