@@ -372,3 +372,111 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
                 out_body_acc[rec, k] = zdd[body_dofs[k]]
             rec += 1
     return rec
+
+
+@nb.njit(cache=True)
+def bridge_steps(step0: int, n_steps: int, coeffs: np.ndarray, cb: np.ndarray, dinv: np.ndarray,
+                 mc_csr: tuple, k_csr: tuple, run_x: np.ndarray, run_dofs: np.ndarray, a_cols_t: np.ndarray,
+                 wheel_x0: np.ndarray, speed: float, p_hist: np.ndarray, p_prev: np.ndarray,
+                 u: np.ndarray, v: np.ndarray, a: np.ndarray, deck_dofs: np.ndarray,
+                 out_deck: np.ndarray, out_rail: np.ndarray, loc_hist: np.ndarray, shp_hist: np.ndarray) -> None:
+    """Structure partition: advance with the contact forces p_hist[s] given for every step.
+
+    Records per step the deck (w, slope, vertical acceleration) at every deck node, the rail under
+    every wheel, and the wheels' element DOFs and shape values (for the interface flexibility).
+    """
+    dt = coeffs[8]
+    nw, n = wheel_x0.size, u.size
+    loc_old = np.empty((nw, 8), dtype=np.int64)
+    shp_old = np.empty((nw, 4))
+    wheel_shapes(run_x, run_dofs, wheel_x0, speed * step0 * dt, loc_old, shp_old)
+    p_old = p_prev.copy()
+    work = np.empty((3, n))
+    u_lin = np.empty(n)
+    for s in range(n_steps):
+        step = step0 + s + 1
+        structure_predict(coeffs, cb, dinv, mc_csr, k_csr, u, v, a, loc_old, shp_old, p_old, work, u_lin)
+        wheel_shapes(run_x, run_dofs, wheel_x0, speed * step * dt, loc_hist[s], shp_hist[s])
+        structure_correct(coeffs, a_cols_t, loc_hist[s], shp_hist[s], p_hist[s], u_lin, u, v, a)
+        for k in range(deck_dofs.shape[0]):
+            gw, gt = deck_dofs[k, 0], deck_dofs[k, 1]
+            out_deck[s, k, 0] = u[gw] if gw >= 0 else 0.0
+            out_deck[s, k, 1] = u[gt] if gt >= 0 else 0.0
+            out_deck[s, k, 2] = a[gw] if gw >= 0 else 0.0
+        point_values(loc_hist[s], shp_hist[s], u, out_rail[s])
+        p_old[:] = p_hist[s]
+        loc_old[:] = loc_hist[s]
+        shp_old[:] = shp_hist[s]
+
+
+@nb.njit(cache=True)
+def interface_flexibility(Y: np.ndarray, loc_hist: np.ndarray, shp_hist: np.ndarray, H: np.ndarray) -> None:
+    """H[m, l, i, j]: rail under wheel i at step m per newton at wheel j at step l <= m (zero above).
+
+    Y[s, p, q] is the running-beam response at local DOF p, s steps after a unit force on local DOF q:
+    the structure is linear and time-invariant, so this convolution is exact.
+    """
+    k, nw = loc_hist.shape[0], loc_hist.shape[1]
+    H[:] = 0.0
+    for m in range(k):
+        for li in range(m + 1):
+            ys = Y[m - li]
+            for i in range(nw):
+                for j in range(nw):
+                    h = 0.0
+                    for p in range(4):
+                        if loc_hist[m, i, p] < 0:
+                            continue
+                        rp = loc_hist[m, i, 4 + p]
+                        for q in range(4):
+                            if loc_hist[li, j, q] >= 0:
+                                h += shp_hist[m, i, p] * ys[rp, loc_hist[li, j, 4 + q]] * shp_hist[li, j, q]
+                    H[m, li, i, j] = h
+
+
+@nb.njit(cache=True)
+def vehicle_steps(step0: int, n_steps: int, coeffs: np.ndarray, av_inv: np.ndarray, mv_csr: tuple,
+                  cv_csr: tuple, kv_csr: tuple, fg: np.ndarray, wheel_dofs: np.ndarray, wheel_x0: np.ndarray,
+                  speed: float, kind: int, coef: float, tension: bool, p_prescribed: np.ndarray,
+                  irr_x: np.ndarray, irr_r: np.ndarray, r_free: np.ndarray, H: np.ndarray, p_ref: np.ndarray,
+                  z: np.ndarray, zd: np.ndarray, zdd: np.ndarray, P: np.ndarray, p_older: np.ndarray,
+                  body_dofs: np.ndarray, out_p: np.ndarray, out_body_acc: np.ndarray, tol: float) -> int:
+    """Vehicle partition: advance, solving the contact at every step against the bridge's interface model.
+
+    Rail under the wheels at step m = r_free[m] + sum_{l<=m} H[m, l] (P_l - p_ref), where r_free is the
+    bridge's prediction with the forces held at p_ref. Returns 0, or -step if the contact failed.
+    """
+    dt, ap = coeffs[8], 1.0 + coeffs[6]
+    nw, nv = wheel_x0.size, z.size
+    Hv = np.zeros((nw, nw))
+    for i in range(nw):
+        for j in range(nw):
+            if wheel_dofs[i] >= 0 and wheel_dofs[j] >= 0:
+                Hv[i, j] = ap * av_inv[wheel_dofs[i], wheel_dofs[j]]
+    Q = np.empty((nw, nw))
+    d = np.empty(nw)
+    vwork = np.empty((4, nv))
+    z_lin = np.zeros(nv)
+    for m in range(n_steps):
+        step = step0 + m + 1
+        travel = speed * step * dt
+        if nv > 0:
+            vehicle_predict(coeffs, av_inv, mv_csr, cv_csr, kv_csr, fg, wheel_dofs, z, zd, zdd, P, vwork, z_lin)
+        wheel_gaps(z_lin, wheel_dofs, irr_x, irr_r, wheel_x0, travel, d)
+        for i in range(nw):
+            rail = r_free[m, i]
+            for j in range(nw):
+                rail -= H[m, m, i, j] * p_ref[j]
+                for li in range(m):
+                    rail += H[m, li, i, j] * (out_p[li, j] - p_ref[j])
+            d[i] -= rail
+            for j in range(nw):
+                Q[i, j] = Hv[i, j] + H[m, m, i, j]
+        if not contact_step(kind, coef, tension, d, Q, P, p_older, p_prescribed, tol):
+            return -step
+        if nv > 0:
+            vehicle_correct(coeffs, av_inv, wheel_dofs, P, z_lin, z, zd, zdd)
+        out_p[m] = P
+        for k in range(body_dofs.size):
+            out_body_acc[m, k] = zdd[body_dofs[k]]
+    return 0

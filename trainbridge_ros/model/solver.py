@@ -6,11 +6,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
 from . import core
 from .errors import SolverError
-from .integrator import banded_cholesky, banded_inverse_columns
+from .operators import StructureOps, VehicleOps
 from .metrics import impact_factor, rissb_verdict, wheel_load_metrics, wheel_window
 from .static import initial_state, static_reference
 from .system import System
@@ -38,62 +37,37 @@ class RunResult:
 
 
 class CoupledStepper:
-    """Owns the factorised matrices and the state; advances the coupled system in chunks."""
+    """Owns the factorised operators and the state; advances the whole coupled system in chunks."""
 
     def __init__(self, sy: System) -> None:
-        st, veh = sy.structure, sy.vehicle
         self.sy = sy
-        sch = sy.scheme
-        self.coeffs = sch.coefficients()
-        self.cb = banded_cholesky(sch.effective(st.M, st.C, st.K))
-        self.dinv = 1.0 / self.cb[-1]
-        self.mc_csr = _shared_csr(st.M, st.C)
-        self.k_csr = _csr(st.K)
-        self.vcsr = tuple(_csr(A) for A in (veh.M, veh.C, veh.K))
-        self.a_cols = banded_inverse_columns(self.cb, st.run_dofs.ravel())
-        if veh.n_dof:
-            self.av_inv = np.linalg.inv(sch.effective(veh.M, veh.C, veh.K))
-        else:
-            self.av_inv = np.zeros((0, 0))
+        self.so = StructureOps(sy.structure, sy.scheme)
+        self.vo = VehicleOps(sy.vehicle, sy.scheme)
         self.state = initial_state(sy)
         self.step = 0
-        self.tol = NEWTON_TOL * float(np.max(veh.static_loads))
+        self.tol = NEWTON_TOL * float(np.max(sy.vehicle.static_loads))
 
     def advance(self, n_steps: int, out: dict[str, np.ndarray], rec: int, record_every: int) -> int:
         """Advance n_steps, recording into `out` from row rec; returns the next row."""
-        sy, st, veh, s = self.sy, self.sy.structure, self.sy.vehicle, self.state
-        c = sy.contact
+        sy, so, vo, s, c = self.sy, self.so, self.vo, self.state, self.sy.contact
         new_rec = core.run_steps(
-            self.step, n_steps, self.coeffs, self.cb, self.dinv, self.mc_csr, self.k_csr,
-            st.run_x, st.run_dofs.astype(np.int64), self.a_cols,
-            self.av_inv, self.vcsr[0], self.vcsr[1], self.vcsr[2], veh.f_gravity,
-            veh.wheel_dofs.astype(np.int64), sy.wheel_x0,
-            sy.speed, c.kind, c.coefficient, c.allow_tension, veh.static_loads, sy.irr_x, sy.irr_r,
+            self.step, n_steps, so.coeffs, so.cb, so.dinv, so.mc_csr, so.k_csr,
+            sy.structure.run_x, so.run_dofs, so.a_cols_t,
+            vo.av_inv, vo.vcsr[0], vo.vcsr[1], vo.vcsr[2], sy.vehicle.f_gravity, vo.wheel_dofs, sy.wheel_x0,
+            sy.speed, c.kind, c.coefficient, c.allow_tension, sy.vehicle.static_loads, sy.irr_x, sy.irr_r,
             s["u"], s["v"], s["a"], s["z"], s["zd"], s["zdd"], s["P"], s["P_older"], record_every, rec,
-            st.deck_w_dofs.astype(np.int64), veh.body_dofs.astype(np.int64),
+            so.deck_w_dofs, vo.body_dofs,
             out["t"], out["deck"], out["deck_acc"], out["p"], out["rail"], out["body_acc"], self.tol)
         if new_rec < 0:
-            raise SolverError(f"wheel-rail contact iteration did not converge at step {-new_rec} "
-                              f"(t = {-new_rec * sy.dt:.5f} s); reduce solver.time_step_s")
+            raise contact_failure(-new_rec, sy.dt)
         self.step += n_steps
         return new_rec
 
 
-def _csr(A: sp.spmatrix | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(data, indices, indptr) of a matrix in CSR form, explicit zeros dropped, int64 indices."""
-    m = sp.csr_matrix(A)
-    m.eliminate_zeros()
-    return m.data, m.indices.astype(np.int64), m.indptr.astype(np.int64)
-
-
-def _shared_csr(A: sp.spmatrix, B: sp.spmatrix) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(data_A, data_B, indices, indptr) of A and B on the union of their sparsity patterns."""
-    pattern = sp.csr_matrix((abs(sp.csr_matrix(A)) + abs(sp.csr_matrix(B))) != 0)
-    pattern.sort_indices()
-    rows, cols = np.repeat(np.arange(pattern.shape[0]), np.diff(pattern.indptr)), pattern.indices
-    data_a = np.asarray(sp.csr_matrix(A)[rows, cols]).ravel()
-    data_b = np.asarray(sp.csr_matrix(B)[rows, cols]).ravel()
-    return data_a, data_b, pattern.indices.astype(np.int64), pattern.indptr.astype(np.int64)
+def contact_failure(step: int, dt: float) -> SolverError:
+    """The error raised when the contact Newton iteration does not converge."""
+    return SolverError(f"wheel-rail contact iteration did not converge at step {step} "
+                       f"(t = {step * dt:.5f} s); reduce solver.time_step_s")
 
 
 def allocate(sy: System, n_rec: int) -> dict[str, np.ndarray]:
