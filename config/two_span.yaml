@@ -76,6 +76,24 @@
       record_every: 1
     coupling:
       substeps: 20                   # ROS graph: one vehicle<->bridge exchange per 20 steps (2 ms); exact, see docs/interfaces.md
+    gauges:
+      names: [near_pier_span1, near_pier_span2, midspan1]
+      positions_m: [2.785, 3.785, 1.6425]       # from the first span start (paper §4.2: 0.5 m either side of the pier)
+      z_m: [0.25, 0.25, 0.25]               # paper §4.2: z = 0.25 m
+      method: five_point             # paper §4.2: centred five-point stencil (or: element)
+      stencil_step_m: 0.657          # ASSUMED: h = deck segment length (the paper's deflection points)
+      noise_std: 0.0
+      seed: 1
+      lowpass_hz: 20.0               # paper §4.2: measured strain low-passed at 20 Hz
+      output_every: 1
+    monitor:
+      warn_margin: 0.1               # WARN from 80 % unloading when the limit is 90 %
+      bag_dir: bags
+      record_interface: false
+      publish_every: 5
+    sim:
+      mode: one_process
+      participant_timeout_s: 20.0
     metrics:
       static_position_step_m: 0.02
       wheel_window_margin_m: 5.0     # ASSUMED: wheel-load metrics while a wheel is within 5 m of the span

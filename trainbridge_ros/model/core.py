@@ -382,7 +382,7 @@ def bridge_steps(step0: int, n_steps: int, coeffs: np.ndarray, cb: np.ndarray, d
                  out_deck: np.ndarray, out_rail: np.ndarray, loc_hist: np.ndarray, shp_hist: np.ndarray) -> None:
     """Structure partition: advance with the contact forces p_hist[s] given for every step.
 
-    Records per step the deck (w, slope, vertical acceleration) at every deck node, the rail under
+    Records per step the deck (w, slope, vertical velocity) at every deck node, the rail under
     every wheel, and the wheels' element DOFs and shape values (for the interface flexibility).
     """
     dt = coeffs[8]
@@ -402,7 +402,7 @@ def bridge_steps(step0: int, n_steps: int, coeffs: np.ndarray, cb: np.ndarray, d
             gw, gt = deck_dofs[k, 0], deck_dofs[k, 1]
             out_deck[s, k, 0] = u[gw] if gw >= 0 else 0.0
             out_deck[s, k, 1] = u[gt] if gt >= 0 else 0.0
-            out_deck[s, k, 2] = a[gw] if gw >= 0 else 0.0
+            out_deck[s, k, 2] = v[gw] if gw >= 0 else 0.0
         point_values(loc_hist[s], shp_hist[s], u, out_rail[s])
         p_old[:] = p_hist[s]
         loc_old[:] = loc_hist[s]

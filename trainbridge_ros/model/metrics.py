@@ -47,3 +47,40 @@ def rissb_verdict(unloading: float, limit: float, warn_margin: float = 0.1) -> s
     if unloading >= limit:
         return "ERROR"
     return "WARN" if unloading >= limit - warn_margin else "OK"
+
+
+class RunningMetrics:
+    """The run's headline numbers, updated as samples arrive (the monitor node's core)."""
+
+    def __init__(self, static_deflection: float, static_loads: np.ndarray, bridge: tuple[float, float],
+                 margin: float, limit: float, warn_margin: float) -> None:
+        self.static_deflection, self.static_loads = static_deflection, static_loads
+        self.bridge, self.margin, self.limit, self.warn_margin = bridge, margin, limit, warn_margin
+        self.max_deflection = 0.0
+        self.hi = np.full(len(static_loads), -np.inf)
+        self.lo = np.full(len(static_loads), np.inf)
+
+    def add_deflection(self, w: np.ndarray) -> None:
+        self.max_deflection = max(self.max_deflection, float(np.max(w)))
+
+    def add_loads(self, wheel_x: np.ndarray, loads: np.ndarray) -> None:
+        """Samples (n, n_wheels) of wheel positions and loads."""
+        win = wheel_window(wheel_x, self.bridge[0], self.bridge[1], self.margin)
+        self.hi = np.maximum(self.hi, np.where(win, loads, -np.inf).max(axis=0))
+        self.lo = np.minimum(self.lo, np.where(win, loads, np.inf).min(axis=0))
+
+    def report(self) -> dict[str, float | str]:
+        seen = np.isfinite(self.hi)
+        m: dict[str, float | str] = {
+            "max_deflection_m": self.max_deflection, "static_deflection_m": self.static_deflection,
+            "impact_factor": impact_factor(self.max_deflection, self.static_deflection)}
+        if seen.any():
+            s = self.static_loads[seen]
+            m.update(dynamic_factor=float(np.max((self.hi[seen] - s) / s)),
+                     unloading_rate=float(np.max(1.0 - self.lo[seen] / s)),
+                     max_wheel_load_n=float(self.hi[seen].max()), min_wheel_load_n=float(self.lo[seen].min()))
+        else:
+            m.update(dynamic_factor=0.0, unloading_rate=0.0, max_wheel_load_n=float("nan"),
+                     min_wheel_load_n=float("nan"))
+        m["rissb_verdict"] = rissb_verdict(float(m["unloading_rate"]), self.limit, self.warn_margin)
+        return m

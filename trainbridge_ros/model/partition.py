@@ -28,7 +28,7 @@ from .system import System
 class BridgeStep:
     """What the bridge side produced over one coupling step (arrays indexed by sub-step first)."""
 
-    deck: np.ndarray  # (k, n_deck, 3): deflection [m, down +], slope [rad], vertical acceleration [m/s^2]
+    deck: np.ndarray  # (k, n_deck, 3): deflection [m, down +], slope [rad], vertical velocity [m/s]
     rail: np.ndarray  # (k, n_wheels): rail deflection under each wheel [m]
 
 
@@ -63,6 +63,10 @@ class BridgePartition:
         core.interface_flexibility(self.Y[:n], loc, shp, H)
         return free.rail, H
 
+    def warm_up(self) -> None:
+        """Load the compiled kernels now rather than inside the first coupling step (no state change)."""
+        self.interface(1)
+
     def advance(self, p_hist: np.ndarray) -> BridgeStep:
         """Integrate the coupling step with the vehicle's contact forces (n, nw)."""
         out, _, _ = self._steps(len(p_hist), np.ascontiguousarray(p_hist), self.u, self.v, self.a)
@@ -96,6 +100,13 @@ class VehiclePartition:
             raise contact_failure(-status, sy.dt)
         self.step += n
         return out_p, out_body
+
+    def warm_up(self) -> None:
+        """Load the compiled kernels now, on a throw-away copy of the state."""
+        probe = VehiclePartition.__new__(VehiclePartition)
+        probe.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()})
+        nw = self.sy.vehicle.n_wheels
+        probe.advance(np.zeros((1, nw)), np.zeros((1, 1, nw, nw)))
 
     def wheel_x(self) -> np.ndarray:
         """Wheel positions now [m]."""

@@ -160,6 +160,10 @@ def _cross_checks(v: dict[str, Any], source: str) -> None:
     if v["irregularity.wavelength_min_m"] >= v["irregularity.wavelength_max_m"]:
         raise ConfigError("irregularity.wavelength_min_m", v["irregularity.wavelength_min_m"],
                           f"< irregularity.wavelength_max_m = {v['irregularity.wavelength_max_m']}", source)
+    n_g = len(v["gauges.names"])
+    for key in ("gauges.positions_m", "gauges.z_m"):
+        if len(v[key]) != n_g:
+            raise ConfigError(key, v[key], f"{n_g} entries (one per name in gauges.names)", source)
     if v["train.vehicle"] == "passenger_car":
         if v["car.bogie_centres_m"] + v["car.wheelbase_m"] >= v["car.length_m"]:
             raise ConfigError("car.bogie_centres_m", v["car.bogie_centres_m"],

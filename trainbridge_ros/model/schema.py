@@ -125,6 +125,23 @@ SCHEMA: dict[str, Param] = {
     # --- ROS graph coupling ---
     "coupling.substeps": Param("int", "integration steps per vehicle/bridge exchange in the ROS graph", low=1,
                                high=200),
+    # --- virtual strain gauges (strain_gauge_node) ---
+    "gauges.names": Param("str_list", "gauge names (as they appear in /bridge/strain)"),
+    "gauges.positions_m": Param("float_list", "gauge positions from the first span start [m]"),
+    "gauges.z_m": Param("float_list", "gauge distance below the neutral axis, one per gauge [m]"),
+    "gauges.method": Param("str", "curvature from", choices=("five_point", "element")),
+    "gauges.stencil_step_m": Param("float", "five-point stencil spacing h [m]", **POS),
+    "gauges.noise_std": Param("float", "Gaussian noise standard deviation [strain]", **NONNEG),
+    "gauges.seed": Param("int", "noise seed", low=0),
+    "gauges.lowpass_hz": Param("float", "Butterworth low-pass cut-off; 0 = off [Hz]", **NONNEG),
+    "gauges.output_every": Param("int", "publish every n-th coupling step", low=1),
+    # --- monitor and sim_node ---
+    "monitor.warn_margin": Param("float", "WARN when unloading is within this of the limit", low=0.0, high=1.0),
+    "monitor.bag_dir": Param("str", "folder for the run's rosbag2 bags"),
+    "monitor.record_interface": Param("bool", "also record /coupling/interface (about 0.2 MB per step)"),
+    "monitor.publish_every": Param("int", "publish factors and diagnostics every n-th coupling step", low=1),
+    "sim.mode": Param("str", "where the participant nodes run", choices=("one_process", "multi_process")),
+    "sim.participant_timeout_s": Param("float", "wall time a participant may take to answer a step [s]", **POS),
     # --- metrics ---
     "metrics.static_position_step_m": Param("float", "train position step of the static reference [m]", **POS),
     "metrics.wheel_window_margin_m": Param("float", "wheel-load metrics while a wheel is within this of a span [m]",

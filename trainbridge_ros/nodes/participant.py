@@ -1,0 +1,59 @@
+"""What every participant node shares: scenario parameters, sim time, and the step acknowledgement."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Header
+
+from ..model.scenario import Scenario
+from ..model.system import System, build_system
+from . import topics
+from .messages import header, ns_of
+
+
+class Participant(Node):
+    """A node that answers every /sim/step of the lock-step protocol with a /sim/ack."""
+
+    def __init__(self, name: str, extra: dict[str, tuple[Any, ParameterDescriptor]] | None = None) -> None:
+        super().__init__(name, parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        from .params import declare_scenario
+
+        self.scenario, self.options = declare_scenario(self, extra or {})
+        self.system: System = build_system(self.scenario)
+        self.ack_pub = self.create_publisher(Header, topics.ACK, topics.RELIABLE)
+        self.finished = False
+
+    def ready(self) -> None:
+        """Called last in a participant's constructor: sim_node counts these subscriptions before step 0."""
+        self.create_subscription(Header, topics.END_TOPIC, self._on_end, topics.RELIABLE)
+
+    def _on_end(self, msg: Header) -> None:
+        self.on_end(ns_of(msg.stamp))
+        self.ack(ns_of(msg.stamp), topics.END)
+        self.finished = True
+
+    def on_end(self, ns: int) -> None:
+        """The run is over: flush and close what this participant holds."""
+
+    def close(self) -> None:
+        """Release resources on any exit (normal, error, Ctrl-C); must be safe to call twice."""
+
+    @property
+    def sc(self) -> Scenario:
+        return self.scenario
+
+    def ack(self, ns: int, frame: str = "") -> None:
+        """Tell sim_node this participant has finished the step stamped ns (or the end)."""
+        self.ack_pub.publish(header(ns, self.get_name() + (f" {frame}" if frame else "")))
+
+    def step_ns(self, step: int) -> int:
+        """Sim time [ns] after integration step `step` (integer arithmetic: no drift)."""
+        return step * self.dt_ns
+
+    @property
+    def dt_ns(self) -> int:
+        return round(self.system.dt * 1e9)

@@ -1,0 +1,58 @@
+"""strain_gauge_node: virtual strain gauges on the deck, published on /bridge/strain."""
+
+from __future__ import annotations
+
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from ..model.strain import GaugeLayout, SignalConditioner, StrainGauges
+from . import topics
+from .messages import joint_state, ns_of
+from .participant import Participant
+from .runtime import run_node
+
+
+class StrainGaugeNode(Participant):
+    """On /bridge/deflection: strain of every gauge, conditioned, published every n-th coupling step."""
+
+    def __init__(self) -> None:
+        super().__init__("strain_gauge_node")
+        sc = self.sc
+        self.names = list(sc["gauges.names"])
+        layout = GaugeLayout(tuple(self.names), np.asarray(sc["gauges.positions_m"]), np.asarray(sc["gauges.z_m"]))
+        self.gauges = StrainGauges(layout, self.system.structure.deck_x, sc["gauges.method"],
+                                   sc["gauges.stencil_step_m"])
+        rate = 1.0 / (self.system.dt * sc["coupling.substeps"])
+        self.conditioner = SignalConditioner(len(self.names), rate, sc["gauges.lowpass_hz"], sc["gauges.noise_std"],
+                                             sc["gauges.seed"])
+        self.every = sc["gauges.output_every"]
+        self.count = 0
+        self.last: tuple[int, np.ndarray] | None = None
+        self.strain_pub = self.create_publisher(JointState, topics.STRAIN, topics.RELIABLE)
+        self.create_subscription(JointState, topics.DEFLECTION, self.on_deflection, topics.RELIABLE)
+        self.ready()
+
+    def on_deflection(self, msg: JointState) -> None:
+        eps = self.conditioner(self.gauges.strain(np.asarray(msg.position), np.asarray(msg.effort)))
+        ns = ns_of(msg.header.stamp)
+        self.count += 1
+        self.last = (ns, eps)
+        if self.count % self.every == 0:
+            self.strain_pub.publish(joint_state(ns, self.names, eps))
+            self.last = None
+        self.ack(ns)
+
+    def on_end(self, ns: int) -> None:
+        if self.last is not None:  # the final sample is always published
+            self.strain_pub.publish(joint_state(self.last[0], self.names, self.last[1]))
+            self.last = None
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(StrainGaugeNode, args)
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

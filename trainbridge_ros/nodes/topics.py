@@ -1,0 +1,30 @@
+"""Topic names and QoS of the graph (documented in docs/interfaces.md)."""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+CLOCK = "/clock"
+STEP = "/sim/step"
+END_TOPIC = "/sim/end"
+ACK = "/sim/ack"
+INTERFACE = "/coupling/interface"
+CONTACT = "/coupling/contact"
+DEFLECTION = "/bridge/deflection"
+STRAIN = "/bridge/strain"
+FACTORS = "/monitor/factors"
+DIAGNOSTICS = "/diagnostics"
+SUMMARY = "/monitor/summary"
+
+END = "end"  # frame_id of the acknowledgement of /sim/end
+
+# transient-local so a participant that joins late (another process) still gets what it missed
+RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# the summary is latched so a late subscriber (sim_node in another process) still gets it
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def parse_step(frame_id: str) -> tuple[int, int]:
+    """(coupling step index, number of integration sub-steps) of a /sim/step message."""
+    index, substeps = frame_id.split()
+    return int(index), int(substeps)
