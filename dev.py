@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Front end with only Python and pip needed: creates .venv, installs, then runs the main job or the tests.
 
-    python3 dev.py run    # set up, then the single-span pass at 310 km/h (prints headline numbers, writes results/)
+    python3 dev.py run    # set up, then the ROS graph: the single-span pass at 310 km/h (summary, bag in bags/)
     python3 dev.py test   # set up, then lint and the whole test suite
     python3 dev.py bench  # set up, then the speed benchmark
 """
@@ -19,6 +19,7 @@ VENV = ROOT / ".venv"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PY = BIN / "python"
 STAMP = VENV / ".installed"
+EXECUTABLES = ("sim_node", "bridge_node", "vehicle_node", "strain_gauge_node", "monitor_node", "sweep")
 
 
 def sh(*cmd: str | Path) -> None:
@@ -36,7 +37,29 @@ def setup() -> None:
         return
     sh(PY, "-m", "pip", "install", "--quiet", "--upgrade", "pip")
     sh(PY, "-m", "pip", "install", "--quiet", "-r", "requirements-ros.txt", "-r", "requirements-dev.txt", "-e", ".")
+    link_ros_executables()
     STAMP.write_text(key)
+
+
+def link_ros_executables() -> None:
+    """Lay the venv out like a colcon install prefix, so `ros2 run trainbridge_ros X` works with
+    AMENT_PREFIX_PATH=.venv: executables in lib/trainbridge_ros/, the ament index marker, share/ (an
+    editable install copies no data_files)."""
+    marker = VENV / "share" / "ament_index" / "resource_index" / "packages" / "trainbridge_ros"
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    marker.touch()
+    share = VENV / "share" / "trainbridge_ros"
+    share.mkdir(exist_ok=True)
+    for item in ("package.xml", "config"):
+        if not (share / item).exists():
+            (share / item).symlink_to(ROOT / item)
+    lib = VENV / "lib" / "trainbridge_ros"
+    lib.mkdir(parents=True, exist_ok=True)
+    for name in EXECUTABLES:
+        target = lib / name
+        if target.is_symlink() or target.exists():
+            target.unlink()
+        target.symlink_to(BIN / name)
 
 
 def main() -> int:
@@ -46,7 +69,7 @@ def main() -> int:
         return 2
     setup()
     if what == "run":
-        sh(BIN / "sweep", "--config", "single_span", "--speeds", "310", "--out", "results/single_span_310")
+        sh(BIN / "sim_node")
     elif what == "test":
         sh(PY, "-m", "ruff", "check", "trainbridge_ros", "test", "benchmarks", "dev.py", "setup.py")
         sh(PY, "-m", "pytest", "-q", "test")

@@ -26,6 +26,11 @@ setup(
     entry_points={
         "console_scripts": [
             "sweep = trainbridge_ros.tools.sweep:main",
+            "sim_node = trainbridge_ros.nodes.sim_node:main",
+            "bridge_node = trainbridge_ros.nodes.bridge_node:main",
+            "vehicle_node = trainbridge_ros.nodes.vehicle_node:main",
+            "strain_gauge_node = trainbridge_ros.nodes.strain_gauge_node:main",
+            "monitor_node = trainbridge_ros.nodes.monitor_node:main",
         ],
     },
 )

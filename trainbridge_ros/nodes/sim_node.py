@@ -96,9 +96,18 @@ class Graph:
             self.executor.spin_once(timeout_sec=0.05)
 
     def wait_for_participants(self) -> None:
-        n = len(PARTICIPANTS)
-        self.spin_until(lambda: self.sim.end_pub.get_subscription_count() >= n, STARTUP_TIMEOUT_S,
-                        lambda: f"only {self.sim.end_pub.get_subscription_count()} of {n} participants started")
+        """Until every participant is up and the graph's data topics are discovered (no stall at step 0)."""
+        need = {topics.END_TOPIC: len(PARTICIPANTS), topics.STEP: 2, topics.INTERFACE: 1, topics.CONTACT: 2,
+                topics.DEFLECTION: 2, topics.ACK: 1}
+
+        def ready() -> bool:
+            return all(self.sim.count_subscribers(t) >= n for t, n in need.items())
+
+        def missing() -> str:
+            return "participants not all up: " + ", ".join(
+                f"{t} has {self.sim.count_subscribers(t)} of {n} subscribers" for t, n in need.items())
+
+        self.spin_until(ready, STARTUP_TIMEOUT_S, missing)
 
     def wait_acks(self, key: str, timeout: float, label: str) -> None:
         def missing() -> str:

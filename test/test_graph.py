@@ -1,0 +1,62 @@
+"""The ROS graph against the monolithic solver, in one process and in separate processes; its bag."""
+
+import numpy as np
+import pytest
+from graph_helpers import only_bag, read_bag, run_sim, summary_of, wait_no_processes
+
+from trainbridge_ros import api
+
+
+@pytest.fixture(scope="module")
+def monolithic():
+    return api.run(api.load("single_span")).metrics
+
+
+@pytest.mark.parametrize("mode", ["one_process", "multi_process"])
+def test_graph_matches_monolithic_at_310(tmp_path, mode, monolithic):
+    code, out, err = run_sim(tmp_path, f"sim.mode:={mode}")
+    assert code == 0, err[-3000:]
+    assert "impact factor" in out
+    s = summary_of(only_bag(tmp_path))
+    m = monolithic
+    p_static = 139792.5
+    assert s["max_deflection_m"] == pytest.approx(m["max_deflection_m"], rel=0.01)
+    assert s["max_wheel_load_n"] == pytest.approx(m["max_wheel_load_n"], rel=0.01)
+    assert abs(s["min_wheel_load_n"] - m["min_wheel_load_n"]) <= 0.01 * p_static  # 0 N here: contact lost
+    assert s["rissb_verdict"] == m["rissb_verdict"]
+    assert wait_no_processes() == []
+
+
+def test_bag_is_complete_and_readable(tmp_path):
+    code, _, err = run_sim(tmp_path, "train.speed_kmh:=200.0")
+    assert code == 0, err[-3000:]
+    bag = only_bag(tmp_path)
+    msgs = read_bag(bag)
+    for topic in ("/clock", "/sim/step", "/coupling/contact", "/bridge/deflection", "/bridge/strain",
+                  "/monitor/factors", "/diagnostics", "/sim/end"):
+        assert msgs.get(topic), f"{topic} missing from the bag"
+    n_steps = len(msgs["/sim/step"])
+    assert len(msgs["/bridge/deflection"]) == n_steps == len(msgs["/coupling/contact"])
+    strain = msgs["/bridge/strain"]
+    assert list(strain[0][1].name) == ["midspan", "quarter_span"]
+    stamps = [ts for ts, _ in strain]
+    assert stamps == sorted(stamps) and stamps[-1] == msgs["/sim/end"][0][0]
+    eps = np.array([m.position for _, m in strain])
+    assert eps[:, 0].max() > 1e-5  # sagging at midspan: tension below the neutral axis, tens of microstrain
+    level = msgs["/diagnostics"][-1][1].status[0].level
+    assert level in (b"\x00", b"\x01", b"\x02", 0, 1, 2)
+    s = summary_of(bag)
+    assert s["bag"] == str(bag)
+
+
+def test_same_scenario_same_bag(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d in (a, b):
+        code, _, err = run_sim(d, "train.speed_kmh:=250.0", "gauges.noise_std:=2e-6", "gauges.seed:=7")
+        assert code == 0, err[-3000:]
+    from graph_helpers import raw_bag
+
+    ra, rb = raw_bag(only_bag(a)), raw_bag(only_bag(b))
+    assert ra.keys() == rb.keys()
+    for topic in ra:
+        assert ra[topic] == rb[topic], f"{topic} differs between two runs"

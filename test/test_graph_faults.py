@@ -1,0 +1,74 @@
+"""Faults: bad parameters, a participant that dies, Ctrl-C / SIGTERM. Bags stay readable; no process left."""
+
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+from graph_helpers import finish, node_processes, only_bag, read_bag, run_sim, start_sim, wait_no_processes
+
+
+@pytest.mark.parametrize("param,fragment", [
+    ("train.speed_kmh:=900.0", "train.speed_kmh"),
+    ("train.sped_kmh:=100.0", "train.sped_kmh"),
+    ("solver.time_step_s:=0.001", "solver.time_step_s"),
+])
+def test_bad_parameter_stops_at_start(tmp_path, param, fragment):
+    code, _, err = run_sim(tmp_path, param)
+    assert code == 2, err[-2000:]
+    assert fragment in err
+    assert not tmp_path.exists() or not any(tmp_path.iterdir())  # nothing written
+    assert wait_no_processes() == []
+
+
+def _wait_for_progress(proc, bag_dir, seconds=60):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        bags = [p for p in bag_dir.iterdir() if p.is_dir()] if bag_dir.exists() else []
+        if bags and proc.poll() is None:
+            time.sleep(3.0)  # let the run get under way
+            return
+        time.sleep(0.2)
+    raise AssertionError("run did not start")
+
+
+def test_participant_that_dies_stops_the_run(tmp_path):
+    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0")
+    _wait_for_progress(proc, tmp_path)
+    victims = [ln for ln in subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
+               .splitlines() if "trainbridge_ros.nodes.vehicle_node" in ln]
+    assert victims, node_processes()
+    os.kill(int(victims[0].split()[0]), signal.SIGKILL)
+    code, _, err = finish(proc, 60)
+    assert code == 1 and "vehicle_node" in err, err[-2000:]
+    msgs = read_bag(only_bag(tmp_path))  # closed and readable, holding the run up to the stop
+    assert len(msgs["/bridge/deflection"]) > 10
+    assert wait_no_processes() == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupt_stops_every_node_and_closes_the_bag(tmp_path, sig):
+    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0")
+    _wait_for_progress(proc, tmp_path)
+    proc.send_signal(sig)
+    code, _, err = finish(proc, 60)
+    assert code == 130, err[-2000:]
+    assert len(read_bag(only_bag(tmp_path))["/bridge/deflection"]) > 10
+    assert wait_no_processes() == []
+
+
+def test_hung_participant_times_out_naming_it(tmp_path):
+    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0", "sim.participant_timeout_s:=3.0")
+    _wait_for_progress(proc, tmp_path)
+    victims = [ln for ln in subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
+               .splitlines() if "trainbridge_ros.nodes.strain_gauge_node" in ln]
+    pid = int(victims[0].split()[0])
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        code, _, err = finish(proc, 60)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    assert code == 1 and "strain_gauge_node did not answer" in err, err[-2000:]
+    assert len(read_bag(only_bag(tmp_path))["/bridge/deflection"]) > 10
+    assert wait_no_processes() == []
