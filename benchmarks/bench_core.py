@@ -37,10 +37,10 @@ def time_pass(sy, n_steps: int) -> float:
 def interpreted_step_time() -> float:
     """Seconds per step of the same code with numba disabled (fresh interpreter)."""
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
-    code = ("import sys; sys.path.insert(0, %r); import bench_core as b; from trainbridge_ros import api; "
+    here = str(Path(__file__).parent)
+    code = (f"import sys; sys.path.insert(0, {here!r}); import bench_core as b; from trainbridge_ros import api; "
             "from trainbridge_ros.model.system import build_system; "
-            "sy = build_system(api.load('single_span')); print(b.time_pass(sy, b.BASELINE_STEPS))"
-            % str(Path(__file__).parent))
+            "sy = build_system(api.load('single_span')); print(b.time_pass(sy, b.BASELINE_STEPS))")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1]) / BASELINE_STEPS
 

@@ -9,8 +9,8 @@ import numpy as np
 
 from . import core
 from .errors import SolverError
-from .operators import StructureOps, VehicleOps
 from .metrics import impact_factor, rissb_verdict, wheel_load_metrics, wheel_window
+from .operators import StructureOps, VehicleOps
 from .static import initial_state, static_reference
 from .system import System
 

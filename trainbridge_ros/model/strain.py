@@ -48,8 +48,8 @@ class StrainGauges:
             x_abs = span[0] + x
             reach = 2 * stencil_step if method == "five_point" else 0.0
             if not span[0] + reach <= x_abs <= span[1] - reach:
-                raise ConfigError("gauges.positions_m", float(x),
-                                  f"gauge {name} (and its stencil +-{reach:g} m) inside the deck 0..{span[1] - span[0]:g} m")
+                raise ConfigError("gauges.positions_m", float(x), f"gauge {name} (and its stencil +-{reach:g} m) "
+                                  f"inside the deck 0..{span[1] - span[0]:g} m")
         if method not in ("five_point", "element"):
             raise ConfigError("gauges.method", method, "five_point or element")
         self.layout, self.deck_x, self.method, self.h = layout, deck_x, method, stencil_step
@@ -78,7 +78,8 @@ class SignalConditioner:
     def __init__(self, n_channels: int, sample_rate: float, cutoff_hz: float, noise_std: float, seed: int,
                  order: int = 2) -> None:
         if cutoff_hz and cutoff_hz >= sample_rate / 2:
-            raise ConfigError("gauges.lowpass_hz", cutoff_hz, f"0 (off) or below the Nyquist rate {sample_rate / 2:g} Hz")
+            raise ConfigError("gauges.lowpass_hz", cutoff_hz,
+                              f"0 (off) or below the Nyquist rate {sample_rate / 2:g} Hz")
         self.noise_std = noise_std
         self.rng = np.random.default_rng(seed)
         self.sos = sig.butter(order, cutoff_hz, fs=sample_rate, output="sos") if cutoff_hz else None

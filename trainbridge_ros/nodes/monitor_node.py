@@ -17,7 +17,7 @@ from ..model.metrics import RunningMetrics
 from ..model.static import static_reference
 from . import topics
 from .bag_recorder import BagRecorder, header_stamp_ns
-from .messages import header, joint_state, matrix_of, ns_of
+from .messages import header, joint_state, matrix_of
 from .participant import Participant
 from .runtime import run_node
 

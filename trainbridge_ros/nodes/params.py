@@ -54,13 +54,15 @@ def declare_scenario(node: Node, extra: dict[str, tuple[Any, ParameterDescriptor
         try:
             values[key] = node.declare_parameter(key, default, descriptor(key, p)).value
         except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-            raise ConfigError(key, _override(node, key), f"{p.describe()} ({type(exc).__name__})", "ROS parameter")
+            raise ConfigError(key, _override(node, key), f"{p.describe()} ({type(exc).__name__})",
+                              "ROS parameter") from exc
     extras = {}
     for key, (default, desc) in extra.items():
         try:
             extras[key] = node.declare_parameter(key, default, desc).value
         except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-            raise ConfigError(key, _override(node, key), desc.additional_constraints or str(exc), "ROS parameter")
+            raise ConfigError(key, _override(node, key), desc.additional_constraints or str(exc),
+                              "ROS parameter") from exc
     declared = set(values) | set(extras) | {"scenario", "use_sim_time"}
     for key in _overrides(node):
         if key not in declared:

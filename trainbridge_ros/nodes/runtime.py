@@ -18,12 +18,12 @@ EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
 FINISH_GRACE_S = 0.5
 
 
-class Interrupted(Exception):
+class TerminatedError(Exception):
     """SIGTERM received: unwind like Ctrl-C so that every finally block (bags!) runs."""
 
 
 def _on_sigterm(signum: int, frame: object) -> None:
-    raise Interrupted()
+    raise TerminatedError()
 
 
 def make_executor() -> EventsExecutor:
@@ -52,7 +52,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     except SolverError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    except (KeyboardInterrupt, ExternalShutdownException, Interrupted):
+    except (KeyboardInterrupt, ExternalShutdownException, TerminatedError):
         return EXIT_INTERRUPTED
     finally:
         if node is not None:

@@ -23,7 +23,7 @@ from .bridge_node import BridgeNode
 from .messages import header, ns_of, stamp
 from .monitor_node import MonitorNode
 from .params import declare_scenario
-from .runtime import EXIT_CONFIG, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, Interrupted, make_executor
+from .runtime import EXIT_CONFIG, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, TerminatedError, make_executor
 from .strain_gauge_node import StrainGaugeNode
 from .vehicle_node import VehicleNode
 
@@ -35,7 +35,7 @@ CLOCK_EVERY = 5  # /clock every 5th coupling step (100 Hz of sim time by default
 #                 subscribes to it, so each message costs one callback per node
 
 
-class ParticipantFailure(RuntimeError):
+class ParticipantError(RuntimeError):
     """A participant died or did not answer in time."""
 
 
@@ -85,13 +85,13 @@ class Graph:
     def check_children(self) -> None:
         for name, proc in self.children.items():
             if proc.poll() is not None:
-                raise ParticipantFailure(f"participant {name} exited with code {proc.returncode}")
+                raise ParticipantError(f"participant {name} exited with code {proc.returncode}")
 
     def spin_until(self, done, timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
         while not done():
             if time.monotonic() > deadline:
-                raise ParticipantFailure(what())
+                raise ParticipantError(what())
             self.check_children()
             self.executor.spin_once(timeout_sec=0.05)
 
@@ -180,7 +180,7 @@ def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     ros_args = argv[argv.index("--ros-args") + 1:] if "--ros-args" in argv else []
     rclpy.init(args=argv)
-    signal.signal(signal.SIGTERM, lambda s, f: (_ for _ in ()).throw(Interrupted()))
+    signal.signal(signal.SIGTERM, lambda s, f: (_ for _ in ()).throw(TerminatedError()))
     graph = None
     try:
         sim = SimNode()
@@ -190,10 +190,10 @@ def main(args: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"sim_node: error: {exc}", file=sys.stderr)
         return EXIT_CONFIG
-    except (ParticipantFailure, SolverError) as exc:
+    except (ParticipantError, SolverError) as exc:
         print(f"sim_node: error: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    except (KeyboardInterrupt, ExternalShutdownException, Interrupted):
+    except (KeyboardInterrupt, ExternalShutdownException, TerminatedError):
         print("sim_node: interrupted; stopping every node", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
