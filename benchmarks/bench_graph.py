@@ -1,0 +1,57 @@
+#!/usr/bin/env python3
+"""Real-time factor of the ROS graph (one process, separate processes) next to the monolithic solver.
+
+Single-span pass at 310 km/h, dt = 1e-4 s, coupling every coupling.substeps steps. Median of REPEATS
+runs each; the graph's figure is sim time over wall time from its first step to its last acknowledgement
+(start-up and bag closing excluded), as sim_node reports it. Runs on a private ROS domain, localhost only.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+from trainbridge_ros import api
+from trainbridge_ros.model.solver import CoupledStepper, allocate
+from trainbridge_ros.model.system import build_system
+
+REPEATS = 3
+
+
+def graph_rtf(mode: str) -> float:
+    env = {**os.environ, "ROS_DOMAIN_ID": str(150 + os.getpid() % 50), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    with tempfile.TemporaryDirectory() as d:
+        out = subprocess.run([sys.executable, "-m", "trainbridge_ros.nodes.sim_node", "--ros-args", "-p",
+                              f"monitor.bag_dir:={d}", "-p", f"sim.mode:={mode}"], env=env, check=True,
+                             timeout=600, capture_output=True, text=True).stdout
+        return float(re.search(r"real-time factor ([0-9.]+);", out).group(1))
+
+
+def monolithic_rtf() -> float:
+    sy = build_system(api.load("single_span"))
+    stepper = CoupledStepper(sy)
+    out = allocate(sy, sy.n_steps)
+    t0 = time.perf_counter()
+    stepper.advance(sy.n_steps, out, 0, 1)
+    return sy.n_steps * sy.dt / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    mono = statistics.median(monolithic_rtf() for _ in range(REPEATS))
+    sc = api.load("single_span")
+    print(f"single span, 310 km/h, dt = {sc['solver.time_step_s']:g} s, coupling every "
+          f"{sc['coupling.substeps']} steps; median of {REPEATS}")
+    print(f"  monolithic solver      real-time factor {mono:6.2f}")
+    for mode, target in (("one_process", 1.0), ("multi_process", 0.5)):
+        rtf = statistics.median(graph_rtf(mode) for _ in range(REPEATS))
+        print(f"  graph, {mode:13s}  real-time factor {rtf:6.2f} (target >= {target:g}; "
+              f"{rtf / mono:.3f} of the monolithic solver)")
+
+
+if __name__ == "__main__":
+    main()
