@@ -75,7 +75,7 @@
       hht_alpha: -0.05
       record_every: 1
     coupling:
-      substeps: 20                   # ROS graph: one vehicle<->bridge exchange per 20 steps (2 ms); exact, see docs/interfaces.md
+      substeps: 40                   # ROS graph: one vehicle<->bridge exchange per 40 steps (4 ms); exact, see docs/interfaces.md
     gauges:
       names: [midspan, quarter_span]
       positions_m: [3.285, 1.6425]       # from the first span start

@@ -75,7 +75,7 @@
       hht_alpha: -0.05
       record_every: 1
     coupling:
-      substeps: 20                   # ROS graph: one vehicle<->bridge exchange per 20 steps (2 ms); exact, see docs/interfaces.md
+      substeps: 40                   # ROS graph: one vehicle<->bridge exchange per 40 steps (4 ms); exact, see docs/interfaces.md
     gauges:
       names: [near_pier_span1, near_pier_span2, midspan1]
       positions_m: [2.785, 3.785, 1.6425]       # from the first span start (paper §4.2: 0.5 m either side of the pier)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
@@ -42,6 +44,15 @@ class StructureOps:
         self.a_cols_t = banded_inverse_columns(self.cb, st.run_dofs.ravel())
         self.deck_w_dofs = st.deck_w_dofs.astype(np.int64)
         self.deck_dofs = st.node_dofs[st.deck_nodes].astype(np.int64)
+
+    def fingerprint(self, n_steps: int) -> str:
+        """Short hash of everything the impulse responses depend on: a vehicle side built from another
+        scenario (or code) is detected instead of silently producing wrong contact forces."""
+        h = hashlib.sha1()
+        for arr in (self.st.M.data, self.st.C.data, self.st.K.data, self.st.run_x, self.coeffs,
+                    np.array([n_steps], dtype=float)):
+            h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
+        return h.hexdigest()[:12]
 
     def impulse_responses(self, n_steps: int) -> np.ndarray:
         """Y[s, p, q]: running-beam DOF p, s steps after a unit force on running-beam DOF q (p, q local)."""

@@ -2,13 +2,16 @@
 
 Each coupling step of k integration steps:
 1. the bridge predicts the rail deflection under every wheel for the k steps with the contact forces
-   held at their last value (``r_free``), and the interface flexibility ``H[m, l]`` (rail under wheel i
-   at step m per newton at wheel j at step l) from its impulse responses;
-2. the vehicle integrates the k steps, solving the Hertz contact implicitly at every step against
-   r_free + H (P - P_ref), and returns the contact force of every step;
+   held at their last value (``r_free``);
+2. the vehicle forms the interface flexibility ``H[m, l]`` (rail under wheel i at step m per newton at
+   wheel j at step l) from the structure's impulse responses and the wheel positions, integrates the k
+   steps solving the Hertz contact implicitly at every step against r_free + H (P - P_ref), and returns
+   the contact force of every step;
 3. the bridge integrates the k steps with those forces.
-The bridge is linear and time-invariant, so the exchange is exact: results equal the monolithic
-solver's to round-off, for any k. This is what the ROS graph's vehicle and bridge nodes run.
+The structure is linear and time-invariant, so the exchange is exact: results equal the monolithic
+solver's to round-off, for any k. The impulse responses are constant, so the vehicle side computes
+them once from the shared scenario instead of receiving them every step (a megabyte per step at k = 40);
+the bridge stamps every free response with a fingerprint of its model and the vehicle refuses a mismatch.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ class BridgePartition:
     def __init__(self, sy: System, substeps: int) -> None:
         self.sy, self.k = sy, substeps
         self.ops = StructureOps(sy.structure, sy.scheme)
-        self.Y = self.ops.impulse_responses(substeps)
+        self.fingerprint = self.ops.fingerprint(substeps)
         s = initial_state(sy)
         self.u, self.v, self.a = s["u"], s["v"], s["a"]
         self.p_last = s["P"].copy()
@@ -55,13 +58,11 @@ class BridgePartition:
                           o.deck_dofs, deck, rail, loc, shp)
         return BridgeStep(deck, rail), loc, shp
 
-    def interface(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """r_free (n, nw) with the forces held at their last value, and H (n, n, nw, nw)."""
+    def interface(self, n: int) -> np.ndarray:
+        """r_free (n, nw): rail under the wheels over the next n steps with the forces held at their last value."""
         held = np.repeat(self.p_last[None, :], n, axis=0)
-        free, loc, shp = self._steps(n, held, self.u.copy(), self.v.copy(), self.a.copy())
-        H = np.zeros((n, n, len(self.p_last), len(self.p_last)))
-        core.interface_flexibility(self.Y[:n], loc, shp, H)
-        return free.rail, H
+        free, _, _ = self._steps(n, held, self.u.copy(), self.v.copy(), self.a.copy())
+        return free.rail
 
     def warm_up(self) -> None:
         """Load the compiled kernels now rather than inside the first coupling step (no state change)."""
@@ -76,20 +77,38 @@ class BridgePartition:
 
 
 class VehiclePartition:
-    """The train and the wheel-rail contact. Owns the vehicle state and the contact forces."""
+    """The train and the wheel-rail contact. Owns the vehicle state, the contact forces, and the
+    structure's impulse responses at the rail (its interface flexibility)."""
 
-    def __init__(self, sy: System) -> None:
+    def __init__(self, sy: System, substeps: int) -> None:
         self.sy = sy
         self.ops = VehicleOps(sy.vehicle, sy.scheme)
+        structure = StructureOps(sy.structure, sy.scheme)
+        self.fingerprint = structure.fingerprint(substeps)
+        self.Y = structure.impulse_responses(substeps)
+        self.run_dofs = structure.run_dofs
         s = initial_state(sy)
         self.z, self.zd, self.zdd, self.P, self.p_older = s["z"], s["zd"], s["zdd"], s["P"], s["P_older"]
         self.tol = NEWTON_TOL * float(np.max(sy.vehicle.static_loads))
         self.step = 0
 
-    def advance(self, r_free: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def flexibility(self, n: int) -> np.ndarray:
+        """H (n, n, nw, nw) for the next n steps, from the impulse responses and the wheel positions."""
+        sy = self.sy
+        nw = sy.vehicle.n_wheels
+        loc, shp = np.zeros((n, nw, 8), dtype=np.int64), np.zeros((n, nw, 4))
+        for m in range(n):
+            core.wheel_shapes(sy.structure.run_x, self.run_dofs, sy.wheel_x0,
+                              sy.speed * (self.step + m + 1) * sy.dt, loc[m], shp[m])
+        H = np.zeros((n, n, nw, nw))
+        core.interface_flexibility(self.Y[:n], loc, shp, H)
+        return H
+
+    def advance(self, r_free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Contact forces (n, nw) and car-body accelerations (n, n_bodies) over the coupling step."""
         sy, o, c = self.sy, self.ops, self.sy.contact
         n = len(r_free)
+        H = self.flexibility(n)
         out_p, out_body = np.zeros((n, sy.vehicle.n_wheels)), np.zeros((n, len(o.body_dofs)))
         status = core.vehicle_steps(
             self.step, n, o.coeffs, o.av_inv, o.vcsr[0], o.vcsr[1], o.vcsr[2], sy.vehicle.f_gravity,
@@ -105,8 +124,7 @@ class VehiclePartition:
         """Load the compiled kernels now, on a throw-away copy of the state."""
         probe = VehiclePartition.__new__(VehiclePartition)
         probe.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()})
-        nw = self.sy.vehicle.n_wheels
-        probe.advance(np.zeros((1, nw)), np.zeros((1, 1, nw, nw)))
+        probe.advance(np.zeros((1, self.sy.vehicle.n_wheels)))
 
     def wheel_x(self) -> np.ndarray:
         """Wheel positions now [m]."""
@@ -120,11 +138,11 @@ def coupling_steps(n_steps: int, k: int) -> list[int]:
 
 def run_partitioned(sy: System, substeps: int) -> dict[str, np.ndarray]:
     """The split scheme without ROS: the reference the graph is checked against, and its own check."""
-    bridge, vehicle = BridgePartition(sy, substeps), VehiclePartition(sy)
+    bridge, vehicle = BridgePartition(sy, substeps), VehiclePartition(sy, substeps)
+    assert bridge.fingerprint == vehicle.fingerprint
     deck, loads = [], []
     for n in coupling_steps(sy.n_steps, substeps):
-        r_free, H = bridge.interface(n)
-        p, _ = vehicle.advance(r_free, H)
+        p, _ = vehicle.advance(bridge.interface(n))
         deck.append(bridge.advance(p).deck)
         loads.append(p)
     return {"deck": np.concatenate(deck), "wheel_loads": np.concatenate(loads)}

@@ -138,7 +138,7 @@ SCHEMA: dict[str, Param] = {
     # --- monitor and sim_node ---
     "monitor.warn_margin": Param("float", "WARN when unloading is within this of the limit", low=0.0, high=1.0),
     "monitor.bag_dir": Param("str", "folder for the run's rosbag2 bags"),
-    "monitor.record_interface": Param("bool", "also record /coupling/interface (about 0.2 MB per step)"),
+    "monitor.record_interface": Param("bool", "also record /coupling/interface"),
     "monitor.publish_every": Param("int", "publish factors and diagnostics every n-th coupling step", low=1),
     "sim.mode": Param("str", "where the participant nodes run", choices=("one_process", "multi_process")),
     "sim.participant_timeout_s": Param("float", "wall time a participant may take to answer a step [s]", **POS),

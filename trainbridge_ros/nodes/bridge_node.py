@@ -16,7 +16,7 @@ POSITION_TOLERANCE_M = 1e-6
 
 
 class BridgeNode(Participant):
-    """On /sim/step: predict and publish the interface; on /coupling/contact: integrate, publish the deck."""
+    """On /sim/step: publish the free rail response; on /coupling/contact: integrate, publish the deck."""
 
     def __init__(self) -> None:
         super().__init__("bridge_node")
@@ -34,10 +34,8 @@ class BridgeNode(Participant):
     def on_step(self, msg: Header) -> None:
         index, n = topics.parse_step(msg.frame_id)
         ns = ns_of(msg.stamp)
-        r_free, H = self.part.interface(n)
-        nw = r_free.shape[1]
         self.pending = (index, n)
-        self.interface_pub.publish(matrix_msg(ns, str(index), np.hstack([r_free, H.reshape(n, n * nw * nw)])))
+        self.interface_pub.publish(matrix_msg(ns, f"{index} {self.part.fingerprint}", self.part.interface(n)))
 
     def on_contact(self, msg: Image) -> None:
         if self.pending is None or msg.header.frame_id != str(self.pending[0]):

@@ -31,7 +31,7 @@ PARTICIPANTS = {"bridge_node": BridgeNode, "vehicle_node": VehicleNode, "strain_
                 "monitor_node": MonitorNode}
 GRACE_S = 0.3  # spin after the end so the last messages reach the bag
 STARTUP_TIMEOUT_S = 60.0
-CLOCK_EVERY = 5  # /clock every 5th coupling step (100 Hz of sim time by default): every use_sim_time node
+CLOCK_EVERY = 5  # /clock every 5th coupling step (50 Hz of sim time by default): every use_sim_time node
 #                 subscribes to it, so each message costs one callback per node
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from sensor_msgs.msg import Image
 
+from ..model.errors import SolverError
 from ..model.partition import VehiclePartition
 from . import topics
 from .messages import matrix_msg, matrix_of, ns_of
@@ -17,22 +18,25 @@ class VehicleNode(Participant):
 
     def __init__(self) -> None:
         super().__init__("vehicle_node")
-        self.part = VehiclePartition(self.system)
+        self.part = VehiclePartition(self.system, self.sc["coupling.substeps"])
         self.part.warm_up()
         self.contact_pub = self.create_publisher(Image, topics.CONTACT, topics.RELIABLE)
         self.create_subscription(Image, topics.INTERFACE, self.on_interface, topics.RELIABLE)
         self.ready()
 
     def on_interface(self, msg: Image) -> None:
-        m = matrix_of(msg)
-        n, nw = m.shape[0], self.system.vehicle.n_wheels
-        r_free, H = m[:, :nw], m[:, nw:].reshape(n, n, nw, nw)
+        index, fingerprint = msg.header.frame_id.split()
+        if fingerprint != self.part.fingerprint:
+            raise SolverError(f"bridge_node's structure model {fingerprint} differs from the one this vehicle_node "
+                              f"built ({self.part.fingerprint}): start both with the same scenario and substeps")
+        r_free = matrix_of(msg)
+        n = r_free.shape[0]
         step0 = self.part.step
-        loads, _ = self.part.advance(r_free, H)
+        loads, _ = self.part.advance(r_free)
         steps = step0 + 1 + np.arange(n)
         x = self.system.wheel_x0[None, :] + self.system.speed * steps[:, None] * self.system.dt
         ns = ns_of(msg.header.stamp)
-        self.contact_pub.publish(matrix_msg(ns, msg.header.frame_id, np.hstack([x, loads])))
+        self.contact_pub.publish(matrix_msg(ns, index, np.hstack([x, loads])))
         self.ack(ns)
 
 
