@@ -3,7 +3,8 @@
 
     python3 dev.py run    # set up, then the ROS graph: the single-span pass at 310 km/h (summary, bag in bags/)
     python3 dev.py test   # set up, then lint and the whole test suite
-    python3 dev.py bench  # set up, then the speed benchmark
+    python3 dev.py bench  # set up, then the speed benchmarks
+    python3 dev.py report # set up, then regenerate docs/validation.md and every figure and number in it
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ VENV = ROOT / ".venv"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PY = BIN / "python"
 STAMP = VENV / ".installed"
-EXECUTABLES = ("sim_node", "bridge_node", "vehicle_node", "strain_gauge_node", "monitor_node", "sweep")
+EXECUTABLES = ("sim_node", "bridge_node", "vehicle_node", "strain_gauge_node", "monitor_node", "sweep", "report")
 
 
 def sh(*cmd: str | Path) -> None:
@@ -64,7 +65,7 @@ def link_ros_executables() -> None:
 
 def main() -> int:
     what = sys.argv[1] if len(sys.argv) > 1 else "run"
-    if what not in ("run", "test", "bench"):
+    if what not in ("run", "test", "bench", "report"):
         print(__doc__, file=sys.stderr)
         return 2
     setup()
@@ -73,8 +74,11 @@ def main() -> int:
     elif what == "test":
         sh(PY, "-m", "ruff", "check", "trainbridge_ros", "test", "benchmarks", "dev.py", "setup.py")
         sh(PY, "-m", "pytest", "-q", "test")
+    elif what == "report":
+        sh(BIN / "report", "--out", "docs")
     else:
         sh(PY, "benchmarks/bench_core.py")
+        sh(PY, "benchmarks/bench_graph.py")
     return 0
 
 

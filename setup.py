@@ -26,6 +26,7 @@ setup(
     entry_points={
         "console_scripts": [
             "sweep = trainbridge_ros.tools.sweep:main",
+            "report = trainbridge_ros.tools.report:main",
             "sim_node = trainbridge_ros.nodes.sim_node:main",
             "bridge_node = trainbridge_ros.nodes.bridge_node:main",
             "vehicle_node = trainbridge_ros.nodes.vehicle_node:main",

@@ -5,6 +5,7 @@ import pytest
 from conftest import bare_beam
 
 from trainbridge_ros import api
+from trainbridge_ros.model.closed_form import moving_force_midspan
 
 EI = 200e9 * 7.25e-4
 L = 6.57
@@ -13,15 +14,8 @@ P = 100e3
 F1 = np.pi / (2 * L**2) * np.sqrt(EI / M_PER_L)
 
 
-def fryba_midspan(t: np.ndarray, v: float, n_modes: int = 60) -> np.ndarray:
-    """Undamped midspan deflection while the force is on the span (0 <= t <= L/v)."""
-    w = np.zeros_like(t)
-    for n in range(1, n_modes + 1):
-        wn = (n * np.pi / L) ** 2 * np.sqrt(EI / M_PER_L)
-        om = n * np.pi * v / L
-        static = 2 * P * L**3 / (n**4 * np.pi**4 * EI)
-        w += static / (1 - (om / wn) ** 2) * (np.sin(om * t) - om / wn * np.sin(wn * t)) * np.sin(n * np.pi / 2)
-    return w
+def fryba_midspan(t: np.ndarray, v: float) -> np.ndarray:
+    return moving_force_midspan(t, v, P, L, EI, M_PER_L)
 
 
 def run_force(alpha: float, n_el: int = 10):

@@ -1,0 +1,295 @@
+"""`report`: regenerate every figure and number of docs/validation.md from scratch.
+
+Runs the verification cases, the single-span study (§4.1), the two-span study (§4.2) and a sensitivity
+study of the assumptions, writes docs/validation/*.png, docs/validation/numbers.json and docs/validation.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.signal import find_peaks  # noqa: E402
+
+from .. import api  # noqa: E402
+from ..model.closed_form import moving_force_midspan  # noqa: E402
+from ..model.partition import run_partitioned  # noqa: E402
+from ..model.strain import GaugeLayout, StrainGauges  # noqa: E402
+from ..model.system import build_system  # noqa: E402
+from ..model.vehicle import GRAVITY  # noqa: E402
+from .progress import Progress  # noqa: E402
+from .validation_text import render  # noqa: E402
+
+PAPER = {"f1_hz": 10.545, "v_cr_eq9_kmh": 300.0, "peak_if": 1.0, "peak_if_speed_kmh": 310.0, "peak_df": 1.56,
+         "peak_df_speed_kmh": 310.0, "unloading_at_vcr": 0.864, "static_printed_m": 4.26e-3, "wavelength_m": 8.0,
+         "two_span_peaks_per_span": 4}
+HISTORY_SPEEDS = (80.0, 200.0, 310.0, 380.0)
+SENSITIVITY = [
+    ("abutment springs 80 MN/m (paper's pier value)", {"bridge.support_kinds": ["spring", "spring"],
+                                                      "bridge.support_stiffness_n_per_m": [80e6, 80e6],
+                                                      "bridge.support_damping_ns_per_m": [1e5, 1e5]}),
+    ("rail-to-deck 100 MN/m", {"track.deck_connection_stiffness_n_per_m": 100e6}),
+    ("rail-to-deck 400 MN/m", {"track.deck_connection_stiffness_n_per_m": 400e6}),
+    ("track supports 100 MN/m", {"track.support_stiffness_n_per_m": 100e6}),
+    ("deck damping 1 %", {"bridge.damping_ratio": 0.01}),
+    ("deck damping 4 %", {"bridge.damping_ratio": 0.04}),
+    ("linear contact, no tension", {"contact.model": "linear"}),
+    ("wheel-beam link 200 MN/m, linear, no tension (paper §3.2 read literally)",
+     {"contact.model": "linear", "contact.linear_stiffness_n_per_m": 200e6}),
+    ("half car per girder (load_share 0.5, one rail, one wheel)",
+     {"car.load_share": 0.5, "rail.count": 1, "contact.wheels_per_contact": 1}),
+]
+SENSITIVITY_SPEEDS = list(np.arange(250.0, 351.0, 10.0))
+
+
+def study_speeds() -> list[float]:
+    """Crawl speed, 10 km/h steps to 400, 2 km/h steps around the resonance."""
+    return sorted(set([5.0] + list(np.arange(10.0, 401.0, 10.0)) + list(np.arange(270.0, 331.0, 2.0))))
+
+
+def dominant_wavelength(res: api.RunResult, speed_ms: float) -> tuple[float, float]:
+    """Wavelength v/f of the midspan deflection oscillation while the train is on the span, and f."""
+    mid = int(np.argmax(res.static_deck_envelope))
+    w = res.deck_deflection[:, mid]
+    on = np.flatnonzero(np.abs(w) > 0.05 * np.abs(w).max())
+    seg = w[on[0]:on[-1]] - np.mean(w[on[0]:on[-1]])
+    dt = res.t[1] - res.t[0]
+    spec = np.abs(np.fft.rfft(seg * np.hanning(len(seg)), n=16 * len(seg)))
+    freq = np.fft.rfftfreq(16 * len(seg), dt)
+    band = (freq > 2.0) & (freq < 60.0)
+    f = float(freq[band][np.argmax(spec[band])])
+    return speed_ms / f, f
+
+
+def count_peaks(w: np.ndarray, prominence: float = 0.25) -> int:
+    """Peaks standing out by `prominence` of the largest deflection (one per bogie on a short span)."""
+    return len(find_peaks(w, prominence=prominence * w.max())[0])
+
+
+def verification(out: Path, numbers: dict[str, Any]) -> None:
+    """Moving force against Frýba's series, and time-step convergence at the critical speed."""
+    base = api.load("single_span")
+    L, EI, mb = base["bridge.span_lengths_m"][0], base["bridge.youngs_modulus_pa"] * base["bridge.second_moment_m4"], \
+        base["bridge.mass_per_length_kg_per_m"]
+    P = 100e3
+    f1 = np.pi / (2 * L**2) * np.sqrt(EI / mb)
+
+    def run_force(alpha: float) -> tuple[api.RunResult, float]:
+        v = alpha * 2 * f1 * L
+        return api.run(base.with_overrides({
+            "track.enabled": False, "train.n_cars": 1, "train.initial_gap_m": 0.0, "train.run_out_m": 0.0,
+            "bridge.damping_model": "none", "train.vehicle": "moving_force", "moving_force.force_n": P,
+            "train.speed_kmh": v * 3.6})), v
+
+    def fryba_midspan(t: np.ndarray, v: float) -> np.ndarray:
+        return moving_force_midspan(t, v, P, L, EI, mb)
+
+    res, v = run_force(0.62)
+    mid = int(np.argmin(abs(res.deck_x - L / 2)))
+    static = P * L**3 / (48 * EI)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    ax[0].plot(res.t, res.deck_deflection[:, mid] / static, label="FE, Newmark")
+    ax[0].plot(res.t, fryba_midspan(res.t, v) / static, "--", label="Frýba modal series")
+    ax[0].set(xlabel="time [s]", ylabel="midspan deflection / static", title="Moving force, alpha = 0.62")
+    ax[0].legend()
+    alphas = np.arange(0.1, 0.96, 0.05)  # alpha = 1 is 499 km/h on this span, the speed limit of the model
+    fe, cf = [], []
+    for a in alphas:
+        r, vv = run_force(float(a))
+        fe.append(r.deck_deflection[:, mid].max() / static)
+        t = np.linspace(0, L / vv, 4000)
+        cf.append(max(fryba_midspan(t, vv).max(), 0) / static)
+    ax[1].plot(alphas, fe, "o-", label="FE (forced phase + free vibration)")
+    ax[1].plot(alphas, cf, "--", label="Frýba, forced phase")
+    ax[1].set(xlabel="speed parameter alpha = v / (2 f1 L)", ylabel="max midspan deflection / static",
+              title="Dynamic amplification")
+    ax[1].legend()
+    fig.tight_layout()
+    fig.savefig(out / "verification_moving_force.png", dpi=100)
+    plt.close(fig)
+    numbers["verification"] = {"daf_peak": float(max(fe)), "daf_peak_alpha": float(alphas[int(np.argmax(fe))]),
+                               "f1_closed_form_hz": float(f1)}
+    dts = [2.5e-4, 1e-4, 5e-5, 2.5e-5]
+    rows = [api.run(api.load("single_span", {"solver.time_step_s": dt})).metrics for dt in dts]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for key in ("impact_factor", "dynamic_factor"):
+        ax.semilogx(dts, [r[key] for r in rows], "o-", label=key)
+    ax.set(xlabel="time step [s]", ylabel="factor at 310 km/h", title="Time-step convergence")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "verification_dt.png", dpi=100)
+    plt.close(fig)
+    numbers["convergence_dt"] = {str(dt): {k: r[k] for k in ("impact_factor", "dynamic_factor", "max_deflection_m")}
+                                 for dt, r in zip(dts, rows, strict=True)}
+
+
+def single_span(out: Path, numbers: dict[str, Any], workers: int | None) -> None:
+    sc = api.load("single_span")
+    bs = api.bridge_summary(sc)
+    speeds = study_speeds()
+    rows = api.sweep(sc, speeds, workers=workers, progress=Progress("single-span sweep", len(speeds)))
+    static = rows[0]["static_deflection_m"]
+    with open(out / "single_span_sweep.csv", "w") as fh:
+        keys = ["speed_kmh", "impact_factor", "impact_factor_paper_basis", "dynamic_factor", "unloading_rate",
+                "max_deflection_m", "static_deflection_m", "max_wheel_load_n", "min_wheel_load_n"]
+        fh.write(",".join(keys) + "\n")
+        for r in rows:
+            r["impact_factor_paper_basis"] = r["max_deflection_m"] / PAPER["static_printed_m"] - 1
+            fh.write(",".join(f"{r[k]:.6g}" for k in keys) + "\n")
+    v = np.array(speeds)
+
+    def curve(name: str, series: list[tuple[str, list[float]]], ylabel: str, limit: float | None = None) -> None:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for label, ys in series:
+            ax.plot(v, ys, "o-", ms=2.5, label=label)
+        if limit is not None:
+            ax.axhline(limit, color="r", ls="--", label="RISSB limit 90 %")
+        ax.axvline(bs["critical_speed_eq9_kmh"]["adjacent_bogies"], color="gray", ls=":", label="Eq. 9, d = 7.91 m")
+        ax.set(xlabel="train speed [km/h]", ylabel=ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=100)
+        plt.close(fig)
+
+    curve("fig7_impact_factor.png", [("static reference: this model", [r["impact_factor"] for r in rows]),
+                                     ("static reference: paper's printed 4.26 mm",
+                                      [r["impact_factor_paper_basis"] for r in rows])], "impact factor (Eq. 10)")
+    curve("fig8a_dynamic_factor.png", [("dynamic factor", [r["dynamic_factor"] for r in rows])], "dynamic factor")
+    curve("fig8b_unloading_rate.png", [("unloading rate", [100 * r["unloading_rate"] for r in rows])],
+          "wheel unloading rate [%]", limit=90.0)
+    peak = lambda key: max(rows, key=lambda r: r[key])  # noqa: E731
+    at = {r["speed_kmh"]: r for r in rows}
+    fig5, ax5 = plt.subplots(2, 2, figsize=(11, 7))
+    fig6, ax6 = plt.subplots(2, 2, figsize=(11, 7))
+    hist = {}
+    for k, speed in enumerate(HISTORY_SPEEDS):
+        res = api.run(sc.with_overrides({"train.speed_kmh": speed}))
+        a5, a6 = ax5.flat[k], ax6.flat[k]
+        for j in range(1, len(res.deck_x) - 1):
+            a5.plot(res.t, 1e3 * res.deck_deflection[:, j], lw=0.7)
+        for j, name in enumerate(res.wheel_names):
+            a6.plot(res.t, res.wheel_loads[:, j] / 1e3, lw=0.7, label=name if k == 0 else None)
+        a5.set(title=f"{speed:g} km/h", xlabel="time [s]", ylabel="deck deflection [mm, down +]")
+        a6.set(title=f"{speed:g} km/h", xlabel="time [s]", ylabel="wheelset load [kN]")
+        lam, f = dominant_wavelength(res, speed / 3.6)
+        hist[str(speed)] = {"wavelength_m": lam, "frequency_hz": f, **{k2: res.metrics[k2] for k2 in (
+            "impact_factor", "dynamic_factor", "unloading_rate")}}
+    ax6.flat[0].legend(fontsize=6)
+    for fig, name in ((fig5, "fig5_deflection_histories.png"), (fig6, "fig6_wheel_load_histories.png")):
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=90)
+        plt.close(fig)
+    w_car = 57000.0 * GRAVITY
+    L, EI = sc["bridge.span_lengths_m"][0], sc["bridge.youngs_modulus_pa"] * sc["bridge.second_moment_m4"]
+    a = (L - sc["car.wheelbase_m"]) / 2
+    numbers["single_span"] = {
+        **bs, "static_model_m": static,
+        "static_paper_formula_m": 0.5 * w_car * L**3 / (192 * EI),
+        "static_bare_span_bogie_m": (w_car / 4) * a * (3 * L**2 - 4 * a**2) / (24 * EI),
+        "peak_impact_factor": peak("impact_factor")["impact_factor"],
+        "peak_impact_factor_speed_kmh": peak("impact_factor")["speed_kmh"],
+        "peak_impact_factor_paper_basis": peak("impact_factor")["impact_factor_paper_basis"],
+        "peak_deflection_speed_kmh": peak("max_deflection_m")["speed_kmh"],
+        "peak_dynamic_factor": peak("dynamic_factor")["dynamic_factor"],
+        "peak_dynamic_factor_speed_kmh": peak("dynamic_factor")["speed_kmh"],
+        "unloading_at_310": at[310.0]["unloading_rate"], "impact_factor_at_310": at[310.0]["impact_factor"],
+        "dynamic_factor_at_310": at[310.0]["dynamic_factor"],
+        "first_speed_over_limit_kmh": next((r["speed_kmh"] for r in rows if r["unloading_rate"] >= 0.9), None),
+        "histories": hist, "n_speeds": len(speeds)}
+
+
+def two_span(out: Path, numbers: dict[str, Any]) -> None:
+    sc = api.load("two_span")
+    sy = build_system(sc)
+    deck = run_partitioned(sy, 40)["deck"]  # w, slope, velocity at every node and step
+    t = sy.dt * (1 + np.arange(len(deck)))
+    st = sy.structure
+    x_rel = st.deck_x - st.bridge_start
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for j in range(1, len(x_rel) - 1):
+        ax.plot(t, 1e3 * deck[:, j, 0], lw=0.8, label=f"x = {x_rel[j]:.2f} m")
+    ax.set(xlabel="time [s]", ylabel="deck deflection [mm, down +]", title="Two spans at 160 km/h (Fig. 10)")
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out / "fig10_two_span_deflections.png", dpi=100)
+    plt.close(fig)
+    spans = sc["bridge.span_lengths_m"]
+    mids = [int(np.argmin(abs(x_rel - (sum(spans[:i]) + spans[i] / 2)))) for i in range(len(spans))]
+    peaks = [count_peaks(deck[:, j, 0]) for j in mids]
+    x_gauge = spans[0] - 0.5
+    layout = GaugeLayout(("gauge",), np.array([x_gauge]), np.array([0.25]))
+    methods = {m: StrainGauges(layout, st.deck_x, m, sc["gauges.stencil_step_m"]) for m in ("five_point", "element")}
+    eps = {m: np.array([g.strain(deck[k, :, 0], deck[k, :, 1])[0] for k in range(len(deck))])
+           for m, g in methods.items()}
+    from ..model.strain import deflection_at
+
+    w_gauge = np.array([deflection_at(st.deck_x, deck[k, :, 0], deck[k, :, 1], st.bridge_start + x_gauge)
+                        for k in range(len(deck))])
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    ax[0].plot(t, 1e3 * w_gauge)
+    ax[0].set(xlabel="time [s]", ylabel="deflection [mm, down +]", title=f"Deflection at x = {x_gauge:g} m (Fig. 11b)")
+    for m, e in eps.items():
+        ax[1].plot(t, 1e6 * e, label=m)
+    ax[1].set(xlabel="time [s]", ylabel="strain [microstrain], z = 0.25 m",
+              title="Strain 0.5 m from the pier, Eq. 11 (Fig. 12)")
+    ax[1].legend()
+    fig.tight_layout()
+    fig.savefig(out / "fig11_12_two_span_gauge.png", dpi=100)
+    plt.close(fig)
+    numbers["two_span"] = {
+        "f1_fe_hz": float(st.deck_frequencies_hz[0]), "peaks_per_span": peaks,
+        "max_deflection_m": float(deck[:, :, 0].max()), "gauge_x_m": x_gauge,
+        "gauge_deflection_max_m": float(w_gauge.max()),
+        **{f"strain_{m}_min": float(e.min()) for m, e in eps.items()},
+        **{f"strain_{m}_max": float(e.max()) for m, e in eps.items()},
+        "strain_methods_max_abs_difference": float(np.max(np.abs(eps["five_point"] - eps["element"])))}
+
+
+def sensitivity(numbers: dict[str, Any], workers: int | None) -> None:
+    sc = api.load("single_span")
+    base = api.sweep(sc, SENSITIVITY_SPEEDS, workers=workers)
+    table = [("baseline (config/single_span.yaml)", base)]
+    bar = Progress("sensitivity", len(SENSITIVITY))
+    for i, (label, over) in enumerate(SENSITIVITY):
+        table.append((label, api.sweep(sc.with_overrides(over), SENSITIVITY_SPEEDS, workers=workers)))
+        bar(i + 1)
+    numbers["sensitivity"] = [
+        {"case": label, "peak_impact_factor": max(r["impact_factor"] for r in rows),
+         "peak_if_speed_kmh": max(rows, key=lambda r: r["impact_factor"])["speed_kmh"],
+         "peak_dynamic_factor": max(r["dynamic_factor"] for r in rows),
+         "unloading_at_310": next(r["unloading_rate"] for r in rows if r["speed_kmh"] == 310.0),
+         "static_deflection_m": rows[0]["static_deflection_m"]} for label, rows in table]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="report", description=__doc__)
+    ap.add_argument("--out", default="docs", help="folder for validation.md (figures go to OUT/validation/)")
+    ap.add_argument("--workers", type=int, default=None)
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    fig_dir = out / "validation"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    numbers: dict[str, Any] = {"paper": PAPER}
+    for name, step in (("verification", lambda: verification(fig_dir, numbers)),
+                       ("single span", lambda: single_span(fig_dir, numbers, args.workers)),
+                       ("two span", lambda: two_span(fig_dir, numbers)),
+                       ("sensitivity", lambda: sensitivity(numbers, args.workers))):
+        print(f"report: {name} ...", file=sys.stderr, flush=True)
+        step()
+    (fig_dir / "numbers.json").write_text(json.dumps(numbers, indent=2, default=float))
+    (out / "validation.md").write_text(render(numbers))
+    print(f"report: wrote {out / 'validation.md'} and {fig_dir}/", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
