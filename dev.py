@@ -20,7 +20,8 @@ VENV = ROOT / ".venv"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PY = BIN / "python"
 STAMP = VENV / ".installed"
-EXECUTABLES = ("sim_node", "bridge_node", "vehicle_node", "strain_gauge_node", "monitor_node", "sweep", "report")
+EXECUTABLES = ("sim_node", "bridge_node", "vehicle_node", "strain_gauge_node", "monitor_node", "replay_node",
+               "sweep", "report", "import_strain", "compare")
 
 
 def sh(*cmd: str | Path) -> None:

@@ -32,6 +32,9 @@ setup(
             "vehicle_node = trainbridge_ros.nodes.vehicle_node:main",
             "strain_gauge_node = trainbridge_ros.nodes.strain_gauge_node:main",
             "monitor_node = trainbridge_ros.nodes.monitor_node:main",
+            "replay_node = trainbridge_ros.nodes.replay_node:main",
+            "import_strain = trainbridge_ros.tools.import_strain:main",
+            "compare = trainbridge_ros.tools.compare:main",
         ],
     },
 )

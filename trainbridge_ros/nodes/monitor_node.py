@@ -23,7 +23,8 @@ from .runtime import run_node
 
 LEVEL = {"OK": DiagnosticStatus.OK, "WARN": DiagnosticStatus.WARN, "ERROR": DiagnosticStatus.ERROR}
 RECORDED = {topics.CLOCK: Clock, topics.STEP: Header, topics.END_TOPIC: Header, topics.CONTACT: Image,
-            topics.DEFLECTION: JointState, topics.STRAIN: JointState, topics.FACTORS: JointState,
+            topics.DEFLECTION: JointState, topics.STRAIN: JointState, topics.STRAIN_MEASURED: JointState,
+            topics.FACTORS: JointState,
             topics.DIAGNOSTICS: DiagnosticArray}
 FACTOR_NAMES = ["impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
                 "max_wheel_load_n", "min_wheel_load_n"]

@@ -10,6 +10,7 @@ INTERFACE = "/coupling/interface"
 CONTACT = "/coupling/contact"
 DEFLECTION = "/bridge/deflection"
 STRAIN = "/bridge/strain"
+STRAIN_MEASURED = "/bridge/strain_measured"  # replay_node's default output
 FACTORS = "/monitor/factors"
 DIAGNOSTICS = "/diagnostics"
 SUMMARY = "/monitor/summary"

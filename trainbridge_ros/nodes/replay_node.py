@@ -1,0 +1,91 @@
+"""replay_node: plays a measured strain bag onto the graph, under the shared sim clock or at real time."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from ..measured.bags import read_strain
+from ..measured.recording import MeasuredDataError
+from ..model.errors import ConfigError
+from . import topics
+from .messages import joint_state, ns_of
+from .runtime import run_node
+
+PACES = ("sim", "realtime")
+REPLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _desc(text: str, constraints: str = "") -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, additional_constraints=constraints, read_only=True)
+
+
+class ReplayNode(Node):
+    """Publishes every sample whose (measured time + time_offset_s) has been reached.
+
+    pace 'sim': reached means the sim time of /clock (as fast as the simulation runs); 'realtime': the
+    wall time since the node started. Stamps are measured time + time_offset_s on the sim time axis.
+    """
+
+    def __init__(self) -> None:
+        super().__init__("replay_node", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        p = {name: self.declare_parameter(name, default, desc).value for name, default, desc in (
+            ("bag", "", _desc("measured strain bag (rosbag2, sqlite3 or MCAP)", "required")),
+            ("topic", "", _desc("topic to read; empty: the bag's only strain-like topic")),
+            ("field", "position", _desc("JointState field or PointCloud2 field name")),
+            ("output_topic", topics.STRAIN_MEASURED, _desc("where to publish")),
+            ("pace", "sim", _desc("sim: follow /clock; realtime: follow the wall clock", "sim or realtime")),
+            ("time_offset_s", 0.0, _desc("sim time of the recording's first sample [s]")))}
+        if not p["bag"]:
+            raise ConfigError("bag", "", "the path of a measured strain bag (-p bag:=...)", "replay_node")
+        if p["pace"] not in PACES:
+            raise ConfigError("pace", p["pace"], "sim or realtime", "replay_node")
+        try:
+            self.rec = read_strain(p["bag"], p["topic"] or None, p["field"])
+        except MeasuredDataError as exc:
+            raise ConfigError("bag", p["bag"], str(exc), "replay_node") from exc
+        self.stamps = np.round((self.rec.t + p["time_offset_s"]) * 1e9).astype(np.int64)
+        self.next = 0
+        self.finished = False
+        # one /clock tick can release many samples: a deep history so that none is overwritten in the burst
+        self.pub = self.create_publisher(JointState, p["output_topic"], REPLAY_QOS)
+        if p["pace"] == "sim":
+            self.create_subscription(Clock, topics.CLOCK, lambda m: self.release(ns_of(m.clock)), topics.RELIABLE)
+        else:
+            self.start = time.monotonic()
+            self.create_timer(0.01, lambda: self.release(self.stamps[0] + int((time.monotonic() - self.start) * 1e9)),
+                              clock=RosClock(clock_type=ClockType.STEADY_TIME))  # not sim time: no /clock needed
+        self.get_logger().info(f"replaying {len(self.stamps)} samples of {', '.join(self.rec.names)} from "
+                               f"{p['bag']} onto {p['output_topic']} ({p['pace']} pace)")
+
+    def release(self, now_ns: int) -> None:
+        """Publish the samples due by now_ns."""
+        while self.next < len(self.stamps) and self.stamps[self.next] <= now_ns:
+            self.pub.publish(joint_state(int(self.stamps[self.next]), self.rec.names, self.rec.strain[self.next]))
+            self.next += 1
+        if self.next == len(self.stamps) and not self.finished:
+            self.finished = True
+            self.get_logger().info("replay finished")
+
+    def close(self) -> None:
+        """Nothing to release (the interface run_node expects)."""
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ReplayNode, args)
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
