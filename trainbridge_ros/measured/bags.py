@@ -42,7 +42,8 @@ def write_strain_bag(rec: Recording, out: str | Path, topic: str) -> Path:
             writer.set_custom_data(META_KEY, json.dumps({"names": rec.names, "positions_m": rec.positions_m,
                                                          "z_m": rec.z_m, "source": rec.source}))
             cls = TYPESTORE.types[JOINT_STATE]
-            header_cls, time_cls = TYPESTORE.types["std_msgs/msg/Header"], TYPESTORE.types["builtin_interfaces/msg/Time"]
+            header_cls = TYPESTORE.types["std_msgs/msg/Header"]
+            time_cls = TYPESTORE.types["builtin_interfaces/msg/Time"]
             empty = np.zeros(0)
             for t, row in zip(rec.t, rec.strain, strict=True):
                 ns = int(round(t * 1e9))
@@ -109,8 +110,8 @@ def _read(reader: AnyReader, bag: Path, topic: str | None, field: str) -> Record
         usable = {c.topic: c.msgtype for c in reader.connections if c.msgtype in SUPPORTED}
         if topic is None:
             if len(usable) != 1:
-                raise MeasuredDataError(bag, f"{len(usable)} strain-like topics ({', '.join(sorted(usable)) or 'none'}):"
-                                             " name one with topic")
+                found = ", ".join(sorted(usable)) or "none"
+                raise MeasuredDataError(bag, f"{len(usable)} strain-like topics ({found}): name one with topic")
             topic = next(iter(usable))
         if topic not in {c.topic for c in reader.connections}:
             have = ", ".join(sorted(f"{c.topic} ({c.msgtype})" for c in reader.connections)) or "no topics"

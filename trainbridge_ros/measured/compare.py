@@ -56,7 +56,8 @@ def estimate_speed(peak_times: np.ndarray, bogie_centres: float, car_length: flo
         cut = srt[int(np.argmax(np.diff(srt))) + 1]
         long_dt, short_dt = dts[dts >= cut], dts[dts < cut]
         v = 0.5 * (bogie_centres / np.median(long_dt) + d_short / np.median(short_dt))
-        method = f"{len(long_dt)} intra-car spacings ({bogie_centres:g} m) and {len(short_dt)} inter-car ({d_short:g} m)"
+        method = (f"{len(long_dt)} intra-car spacings ({bogie_centres:g} m) and {len(short_dt)} inter-car "
+                  f"({d_short:g} m)")
     else:
         v = bogie_centres / np.median(dts)
         method = f"{len(dts)} spacings taken as intra-car ({bogie_centres:g} m)"
