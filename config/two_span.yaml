@@ -53,7 +53,7 @@
       support_damping_ns_per_m: [0.0, 1.0e5, 0.0]  # ASSUMED: pier damper, not given by the paper
       damping_model: rayleigh
       damping_ratio: 0.02            # ASSUMED: EN 1991-2 Table 6.6, steel span L < 20 m: 0.5 + 0.125 (20 - L) % >= 2 %
-      damping_modes: [1, 2]
+      damping_modes: [1.0, 2.0]
     contact:
       model: hertz
       wheel_radius_m: 0.46           # ASSUMED: 920 mm passenger wheel; Hertz constant from Zhai's fit (contact.py)

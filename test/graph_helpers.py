@@ -23,9 +23,11 @@ def ros_env() -> dict[str, str]:
     return env
 
 
-def start_sim(bag_dir: Path, *params: str) -> subprocess.Popen:
-    args = [sys.executable, "-m", "trainbridge_ros.nodes.sim_node", "--ros-args",
-            "-p", f"monitor.bag_dir:={bag_dir}"]
+def start_sim(bag_dir: Path, *params: str, params_file: Path | None = None) -> subprocess.Popen:
+    args = [sys.executable, "-m", "trainbridge_ros.nodes.sim_node", "--ros-args"]
+    if params_file:  # first: a later -p wins over it
+        args += ["--params-file", str(params_file)]
+    args += ["-p", f"monitor.bag_dir:={bag_dir}"]
     for p in params:
         args += ["-p", p]
     return subprocess.Popen(args, env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -42,8 +44,8 @@ def finish(proc: subprocess.Popen, timeout: float = TIMEOUT_S) -> tuple[int, str
     return proc.returncode, out, err
 
 
-def run_sim(bag_dir: Path, *params: str) -> tuple[int, str, str]:
-    return finish(start_sim(bag_dir, *params))
+def run_sim(bag_dir: Path, *params: str, params_file: Path | None = None) -> tuple[int, str, str]:
+    return finish(start_sim(bag_dir, *params, params_file=params_file))
 
 
 def node_processes() -> list[str]:

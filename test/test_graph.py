@@ -1,5 +1,7 @@
 """The ROS graph against the monolithic solver, in one process and in separate processes; its bag."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from graph_helpers import only_bag, read_bag, run_sim, summary_of, wait_no_processes
@@ -60,3 +62,15 @@ def test_same_scenario_same_bag(tmp_path):
     assert ra.keys() == rb.keys()
     for topic in ra:
         assert ra[topic] == rb[topic], f"{topic} differs between two runs"
+
+
+def test_params_file_runs_the_two_span_scenario(tmp_path):
+    config = Path(__file__).resolve().parents[1] / "config" / "two_span.yaml"
+    code, _, err = run_sim(tmp_path, params_file=config)
+    assert code == 0, err[-3000:]
+    s = summary_of(only_bag(tmp_path))
+    m = api.run(api.load("two_span")).metrics
+    assert s["scenario"] == "two_span" and s["speed_kmh"] == 160.0
+    assert s["max_deflection_m"] == pytest.approx(m["max_deflection_m"], rel=0.01)
+    assert s["max_wheel_load_n"] == pytest.approx(m["max_wheel_load_n"], rel=0.01)
+    assert s["min_wheel_load_n"] == pytest.approx(m["min_wheel_load_n"], rel=0.01)

@@ -14,6 +14,7 @@ from graph_helpers import finish, node_processes, only_bag, read_bag, run_sim, s
     ("train.speed_kmh:=900.0", "train.speed_kmh"),
     ("train.sped_kmh:=100.0", "train.sped_kmh"),
     ("solver.time_step_s:=0.001", "solver.time_step_s"),
+    ("train.speed_kmh:=300", "write 300.0, not 300"),
 ])
 def test_bad_parameter_stops_at_start(tmp_path, param, fragment):
     code, _, err = run_sim(tmp_path, param)

@@ -20,6 +20,9 @@ KIND_TYPE = {"float": ParameterType.PARAMETER_DOUBLE, "int": ParameterType.PARAM
              "bool": ParameterType.PARAMETER_BOOL, "str": ParameterType.PARAMETER_STRING,
              "float_list": ParameterType.PARAMETER_DOUBLE_ARRAY, "str_list": ParameterType.PARAMETER_STRING_ARRAY}
 BIG = 1e300
+TYPE_HINT = {"float": "double (write 300.0, not 300)", "int": "integer", "bool": "bool (true/false)",
+             "str": "string", "float_list": "double array (write [1.0, 2.0], not [1, 2])",
+             "str_list": "string array"}
 
 
 def descriptor(name: str, p: Param) -> ParameterDescriptor:
@@ -53,9 +56,11 @@ def declare_scenario(node: Node, extra: dict[str, tuple[Any, ParameterDescriptor
             continue
         try:
             values[key] = node.declare_parameter(key, default, descriptor(key, p)).value
-        except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-            raise ConfigError(key, _override(node, key), f"{p.describe()} ({type(exc).__name__})",
+        except InvalidParameterTypeException as exc:
+            raise ConfigError(key, _override(node, key), f"{p.describe()}, of ROS type {TYPE_HINT[p.kind]}",
                               "ROS parameter") from exc
+        except InvalidParameterValueException as exc:
+            raise ConfigError(key, _override(node, key), p.describe(), "ROS parameter") from exc
     extras = {}
     for key, (default, desc) in extra.items():
         try:
