@@ -24,3 +24,25 @@ def test_interfaces_doc_lists_every_parameter_and_topic():
 
     for topic in re.findall(r'= "(/[a-z_/]+)"', topics_src):
         assert f"`{topic}`" in doc, topic
+
+
+def test_ros2_run_layout_of_the_dev_venv():
+    """After `python3 dev.py ...` the venv is laid out like an install prefix: with AMENT_PREFIX_PATH on it,
+    `ros2 run trainbridge_ros sim_node` finds <prefix>/lib/trainbridge_ros/sim_node."""
+    import os
+    import sys
+
+    import pytest
+
+    prefix = pathlib.Path(sys.prefix)
+    if not (prefix / ".installed").exists():
+        pytest.skip("not running inside the venv that dev.py sets up")
+    code = ("from ament_index_python.packages import get_package_prefix, get_package_share_directory; "
+            "print(get_package_prefix('trainbridge_ros')); print(get_package_share_directory('trainbridge_ros'))")
+    out = subprocess.run([sys.executable, "-c", code], env={**os.environ, "AMENT_PREFIX_PATH": str(prefix)},
+                         capture_output=True, text=True, check=True, timeout=60).stdout.split()
+    assert pathlib.Path(out[0]) == prefix
+    assert (pathlib.Path(out[1]) / "package.xml").exists() and (pathlib.Path(out[1]) / "config").is_dir()
+    for exe in ("sim_node", "bridge_node", "vehicle_node", "strain_gauge_node", "monitor_node", "replay_node"):
+        path = prefix / "lib" / "trainbridge_ros" / exe
+        assert path.exists() and os.access(path, os.X_OK), path

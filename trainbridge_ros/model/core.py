@@ -263,6 +263,18 @@ def vehicle_predict(coeffs: np.ndarray, av_inv: np.ndarray, mv_csr: tuple, cv_cs
 
 
 @nb.njit(cache=True)
+def vehicle_flexibility(av_inv: np.ndarray, wheel_dofs: np.ndarray, ap: float) -> np.ndarray:
+    """(1 + alpha) S A_v^-1 S^T: wheel i's displacement per newton of contact force at wheel j (constant)."""
+    nw = wheel_dofs.size
+    H = np.zeros((nw, nw))
+    for i in range(nw):
+        for j in range(nw):
+            if wheel_dofs[i] >= 0 and wheel_dofs[j] >= 0:
+                H[i, j] = ap * av_inv[wheel_dofs[i], wheel_dofs[j]]
+    return H
+
+
+@nb.njit(cache=True)
 def vehicle_correct(coeffs: np.ndarray, av_inv: np.ndarray, wheel_dofs: np.ndarray, P: np.ndarray,
                     z_lin: np.ndarray, z: np.ndarray, zd: np.ndarray, zdd: np.ndarray) -> None:
     """Subtract A_v^-1 S^T P (wheel columns of the symmetric A_v^-1) and update z, z', z''."""
@@ -325,11 +337,7 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
     loc = np.empty((nw, 8), dtype=np.int64)
     shp = np.empty((nw, 4))
     wheel_shapes(run_x, run_dofs, wheel_x0, speed * step0 * dt, loc_old, shp_old)
-    H = np.zeros((nw, nw))
-    for i in range(nw):
-        for j in range(nw):
-            if wheel_dofs[i] >= 0 and wheel_dofs[j] >= 0:
-                H[i, j] = ap * av_inv[wheel_dofs[i], wheel_dofs[j]]
+    H = vehicle_flexibility(av_inv, wheel_dofs, ap)
     Q = np.empty((nw, nw))
     d = np.empty(nw)
     r = np.empty(nw)
@@ -448,11 +456,7 @@ def vehicle_steps(step0: int, n_steps: int, coeffs: np.ndarray, av_inv: np.ndarr
     """
     dt, ap = coeffs[8], 1.0 + coeffs[6]
     nw, nv = wheel_x0.size, z.size
-    Hv = np.zeros((nw, nw))
-    for i in range(nw):
-        for j in range(nw):
-            if wheel_dofs[i] >= 0 and wheel_dofs[j] >= 0:
-                Hv[i, j] = ap * av_inv[wheel_dofs[i], wheel_dofs[j]]
+    Hv = vehicle_flexibility(av_inv, wheel_dofs, ap)
     Q = np.empty((nw, nw))
     d = np.empty(nw)
     vwork = np.empty((4, nv))

@@ -31,38 +31,36 @@ def speed_curves(rows: list[dict[str, Any]], out: Path, limit: float) -> list[Pa
         ax.set_ylabel(title + (" [%]" if key == "unloading_rate" else ""))
         ax.set_title(title)
         ax.grid(alpha=0.3)
-        fig.tight_layout()
-        paths.append(out / name)
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
+        paths.append(save(fig, out / name))
     return paths
+
+
+def save(fig: plt.Figure, path: Path, dpi: int = 110) -> Path:
+    """Lay out, write and close a figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+def _history(t, series, labels, ylabel: str, title: str, path: Path, reference: float | None = None) -> Path:
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for k, label in enumerate(labels):
+        ax.plot(t, series[:, k], lw=0.8, label=label)
+    if reference is not None:
+        ax.axhline(reference, color="k", ls=":", label="static")
+    ax.set(xlabel="time [s]", ylabel=ylabel, title=title)
+    ax.legend(fontsize=6, ncol=2)
+    ax.grid(alpha=0.3)
+    return save(fig, path)
 
 
 def time_histories(res: RunResult, out: Path, speed_kmh: float) -> list[Path]:
     """Deflection of every deck node (Fig. 5) and load of every wheelset (Fig. 6)."""
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for k, x in enumerate(res.deck_x):
-        ax.plot(res.t, 1e3 * res.deck_deflection[:, k], lw=0.8, label=f"x = {x:.2f} m")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("deck deflection, down + [mm]")
-    ax.set_title(f"Deck deflection of every segment node at {speed_kmh:g} km/h")
-    ax.legend(fontsize=6, ncol=2)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    p1 = out / "deflection_history.png"
-    fig.savefig(p1, dpi=110)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for k, name in enumerate(res.wheel_names):
-        ax.plot(res.t, res.wheel_loads[:, k] / 1e3, lw=0.8, label=name)
-    ax.axhline(res.static_loads.mean() / 1e3, color="k", ls=":", label="static")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("wheelset load [kN]")
-    ax.set_title(f"Wheelset loads at {speed_kmh:g} km/h")
-    ax.legend(fontsize=6, ncol=2)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    p2 = out / "wheel_load_history.png"
-    fig.savefig(p2, dpi=110)
-    plt.close(fig)
-    return [p1, p2]
+    return [
+        _history(res.t, 1e3 * res.deck_deflection, [f"x = {x:.2f} m" for x in res.deck_x],
+                 "deck deflection, down + [mm]", f"Deck deflection of every segment node at {speed_kmh:g} km/h",
+                 out / "deflection_history.png"),
+        _history(res.t, res.wheel_loads / 1e3, res.wheel_names, "wheelset load [kN]",
+                 f"Wheelset loads at {speed_kmh:g} km/h", out / "wheel_load_history.png",
+                 reference=res.static_loads.mean() / 1e3)]

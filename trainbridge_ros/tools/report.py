@@ -25,6 +25,7 @@ from ..model.partition import run_partitioned  # noqa: E402
 from ..model.strain import GaugeLayout, StrainGauges  # noqa: E402
 from ..model.system import build_system  # noqa: E402
 from ..model.vehicle import GRAVITY  # noqa: E402
+from .plots import save  # noqa: E402
 from .progress import Progress  # noqa: E402
 from .validation_text import render  # noqa: E402
 
@@ -112,9 +113,7 @@ def verification(out: Path, numbers: dict[str, Any]) -> None:
     ax[1].set(xlabel="speed parameter alpha = v / (2 f1 L)", ylabel="max midspan deflection / static",
               title="Dynamic amplification")
     ax[1].legend()
-    fig.tight_layout()
-    fig.savefig(out / "verification_moving_force.png", dpi=100)
-    plt.close(fig)
+    save(fig, out / "verification_moving_force.png", 100)
     numbers["verification"] = {"daf_peak": float(max(fe)), "daf_peak_alpha": float(alphas[int(np.argmax(fe))]),
                                "f1_closed_form_hz": float(f1)}
     dts = [2.5e-4, 1e-4, 5e-5, 2.5e-5]
@@ -124,9 +123,7 @@ def verification(out: Path, numbers: dict[str, Any]) -> None:
         ax.semilogx(dts, [r[key] for r in rows], "o-", label=key)
     ax.set(xlabel="time step [s]", ylabel="factor at 310 km/h", title="Time-step convergence")
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "verification_dt.png", dpi=100)
-    plt.close(fig)
+    save(fig, out / "verification_dt.png", 100)
     numbers["convergence_dt"] = {str(dt): {k: r[k] for k in ("impact_factor", "dynamic_factor", "max_deflection_m")}
                                  for dt, r in zip(dts, rows, strict=True)}
 
@@ -156,9 +153,7 @@ def single_span(out: Path, numbers: dict[str, Any], workers: int | None) -> None
         ax.set(xlabel="train speed [km/h]", ylabel=ylabel)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / name, dpi=100)
-        plt.close(fig)
+        save(fig, out / name, 100)
 
     curve("fig7_impact_factor.png", [("static reference: this model", [r["impact_factor"] for r in rows]),
                                      ("static reference: paper's printed 4.26 mm",
@@ -185,9 +180,7 @@ def single_span(out: Path, numbers: dict[str, Any], workers: int | None) -> None
             "impact_factor", "dynamic_factor", "unloading_rate")}}
     ax6.flat[0].legend(fontsize=6)
     for fig, name in ((fig5, "fig5_deflection_histories.png"), (fig6, "fig6_wheel_load_histories.png")):
-        fig.tight_layout()
-        fig.savefig(out / name, dpi=90)
-        plt.close(fig)
+        save(fig, out / name, 90)
     w_car = 57000.0 * GRAVITY
     L, EI = sc["bridge.span_lengths_m"][0], sc["bridge.youngs_modulus_pa"] * sc["bridge.second_moment_m4"]
     a = (L - sc["car.wheelbase_m"]) / 2
@@ -219,9 +212,7 @@ def two_span(out: Path, numbers: dict[str, Any]) -> None:
         ax.plot(t, 1e3 * deck[:, j, 0], lw=0.8, label=f"x = {x_rel[j]:.2f} m")
     ax.set(xlabel="time [s]", ylabel="deck deflection [mm, down +]", title="Two spans at 160 km/h (Fig. 10)")
     ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    fig.savefig(out / "fig10_two_span_deflections.png", dpi=100)
-    plt.close(fig)
+    save(fig, out / "fig10_two_span_deflections.png", 100)
     spans = sc["bridge.span_lengths_m"]
     mids = [int(np.argmin(abs(x_rel - (sum(spans[:i]) + spans[i] / 2)))) for i in range(len(spans))]
     peaks = [count_peaks(deck[:, j, 0]) for j in mids]
@@ -242,9 +233,7 @@ def two_span(out: Path, numbers: dict[str, Any]) -> None:
     ax[1].set(xlabel="time [s]", ylabel="strain [microstrain], z = 0.25 m",
               title="Strain 0.5 m from the pier, Eq. 11 (Fig. 12)")
     ax[1].legend()
-    fig.tight_layout()
-    fig.savefig(out / "fig11_12_two_span_gauge.png", dpi=100)
-    plt.close(fig)
+    save(fig, out / "fig11_12_two_span_gauge.png", 100)
     numbers["two_span"] = {
         "f1_fe_hz": float(st.deck_frequencies_hz[0]), "peaks_per_span": peaks,
         "max_deflection_m": float(deck[:, :, 0].max()), "gauge_x_m": x_gauge,
