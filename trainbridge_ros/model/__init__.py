@@ -1,0 +1,1 @@
+"""The physics model layer: numpy/scipy only, no rclpy."""
