@@ -46,3 +46,13 @@ def test_ros2_run_layout_of_the_dev_venv():
     for exe in ("sim_node", "bridge_node", "vehicle_node", "strain_gauge_node", "monitor_node", "replay_node"):
         path = prefix / "lib" / "trainbridge_ros" / exe
         assert path.exists() and os.access(path, os.X_OK), path
+
+
+def test_every_source_folder_is_a_regular_package():
+    """setup.py's find_packages (and so colcon) installs only folders with an __init__.py."""
+    from setuptools import find_packages
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    folders = {str(p.parent.relative_to(root)).replace("/", ".") for p in (root / "trainbridge_ros").rglob("*.py")
+               if "__pycache__" not in p.parts}
+    assert folders <= set(find_packages(str(root), exclude=["test", "benchmarks"]))
