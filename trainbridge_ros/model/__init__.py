@@ -1,1 +1,1 @@
-"""The physics model layer: numpy/scipy only, no rclpy."""
+"""The physics model layer: numpy and scipy only, no ROS imports (DESIGN.md layers)."""
