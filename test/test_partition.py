@@ -29,3 +29,28 @@ def test_hht_split_matches_monolithic():
 def test_coupling_steps_cover_the_run():
     assert coupling_steps(45, 20) == [20, 20, 5]
     assert coupling_steps(40, 20) == [20, 20]
+
+
+def test_fixed_and_general_band_solvers_agree():
+    """The unrolled solver (band = core.BAND) and the general one give the same run."""
+    from trainbridge_ros.model import core
+    from trainbridge_ros.model.operators import StructureOps
+
+    sy = build_system(api.load("single_span"))
+    ops = StructureOps(sy.structure, sy.scheme)
+    assert ops.cb.shape == (sy.structure.n_dof, core.BAND + 1)
+    b = np.random.default_rng(0).normal(size=sy.structure.n_dof)
+    y_fixed = np.concatenate([b, np.zeros(core.BAND)])
+    core.band_solve_fixed(ops.cb, ops.dinv, y_fixed)
+    y_general = b.copy()
+    core.band_solve(ops.upper, ops.dinv, y_general)
+    A = sy.scheme.effective(sy.structure.M, sy.structure.C, sy.structure.K)
+    assert np.allclose(A @ y_general, b, rtol=1e-10, atol=1e-12 * np.abs(b).max())
+    assert np.max(np.abs(y_fixed[:-core.BAND] - y_general)) <= 1e-12 * np.abs(y_general).max()
+    # modal deck damping couples every deck DOF: a wide band, so the general solver, and the same physics
+    # up to the damping model's difference (both give 2 % in mode 1)
+    modal = api.load("single_span", {"bridge.damping_model": "modal", "train.speed_kmh": 120.0})
+    ops2 = StructureOps(build_system(modal).structure, build_system(modal).scheme)
+    assert ops2.upper.shape[0] - 1 > core.BAND and ops2.cb is ops2.upper
+    ref = api.run(api.load("single_span", {"train.speed_kmh": 120.0})).metrics
+    assert api.run(modal).metrics["max_deflection_m"] == pytest.approx(ref["max_deflection_m"], rel=0.03)

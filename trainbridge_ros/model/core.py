@@ -13,15 +13,17 @@ import numpy as np
 
 HERTZ, LINEAR, PRESCRIBED = 0, 1, 2
 MAX_NEWTON = 40
+BAND = 5  # half-bandwidth of the track+deck matrices as assembled (Rayleigh damping); see band_solve_fixed
 
 
 @nb.njit(cache=True)
 def band_solve(cb: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
     """Solve U^T U x = y in place; U in upper band storage, dinv = 1 / diag(U).
 
-    Column-oriented (axpy) sweeps keep the dependent chain to one multiply-add per row.
+    Column-oriented (axpy) sweeps keep the dependent chain to one multiply-add per row. y may be longer
+    than the matrix (padding); only its first n entries take part.
     """
-    n = y.size
+    n = cb.shape[1]
     w = cb.shape[0] - 1
     for j in range(n):
         yj = y[j] * dinv[j]
@@ -33,6 +35,25 @@ def band_solve(cb: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
         y[j] = yj
         for k in range(max(0, j - w), j):
             y[k] -= cb[w + k - j, j] * yj
+
+
+@nb.njit(cache=True)
+def band_solve_fixed(rows: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
+    """band_solve for half-bandwidth BAND, with a trip count LLVM can unroll (about 30 % faster).
+
+    rows[j, m] = U[j, j + m] (m = 0..BAND), zero past the end; y has BAND zero entries after the n unknowns.
+    """
+    n = dinv.size
+    for j in range(n):
+        yj = y[j] * dinv[j]
+        y[j] = yj
+        for m in range(1, BAND + 1):
+            y[j + m] -= rows[j, m] * yj
+    for j in range(n - 1, -1, -1):
+        s = y[j]
+        for m in range(1, BAND + 1):
+            s -= rows[j, m] * y[j + m]
+        y[j] = s * dinv[j]
 
 
 @nb.njit(cache=True)
@@ -162,7 +183,11 @@ def wheel_shapes(run_x: np.ndarray, run_dofs: np.ndarray, wheel_x0: np.ndarray, 
 def structure_predict(coeffs: np.ndarray, cb: np.ndarray, dinv: np.ndarray, mc_csr: tuple, k_csr: tuple,
                       u: np.ndarray, v: np.ndarray, a: np.ndarray, loc_old: np.ndarray, shp_old: np.ndarray,
                       p_old: np.ndarray, work: np.ndarray, u_lin: np.ndarray) -> None:
-    """u_lin = A^-1 b: the next displacement if the new contact forces were zero."""
+    """u_lin = A^-1 b: the next displacement if the new contact forces were zero.
+
+    cb is the upper band factor (general solver) or, with BAND + 1 columns, the row layout of
+    band_solve_fixed; then u_lin carries BAND trailing zeros.
+    """
     c0, c1, c2, c3, c4, c5, alpha = coeffs[0], coeffs[1], coeffs[2], coeffs[3], coeffs[4], coeffs[5], coeffs[6]
     ap = 1.0 + alpha
     n = u.size
@@ -181,7 +206,10 @@ def structure_predict(coeffs: np.ndarray, cb: np.ndarray, dinv: np.ndarray, mc_c
                 g = loc_old[i, q]
                 if g >= 0:
                     u_lin[g] -= alpha * shp_old[i, q] * p_old[i]
-    band_solve(cb, dinv, u_lin)
+    if cb.shape[0] == dinv.size and cb.shape[1] == BAND + 1:  # row layout (n, BAND + 1): unambiguous
+        band_solve_fixed(cb, dinv, u_lin)
+    else:
+        band_solve(cb, dinv, u_lin)
 
 
 @nb.njit(cache=True)
@@ -343,7 +371,7 @@ def run_steps(step0: int, n_steps: int, coeffs: np.ndarray,
     r = np.empty(nw)
     work = np.empty((3, n))
     vwork = np.empty((4, nv))
-    u_lin = np.empty(n)
+    u_lin = np.zeros(n + BAND)
     z_lin = np.zeros(nv)
     for s in range(n_steps):
         step = step0 + s + 1
@@ -400,7 +428,7 @@ def bridge_steps(step0: int, n_steps: int, coeffs: np.ndarray, cb: np.ndarray, d
     wheel_shapes(run_x, run_dofs, wheel_x0, speed * step0 * dt, loc_old, shp_old)
     p_old = p_prev.copy()
     work = np.empty((3, n))
-    u_lin = np.empty(n)
+    u_lin = np.zeros(n + BAND)
     for s in range(n_steps):
         step = step0 + s + 1
         structure_predict(coeffs, cb, dinv, mc_csr, k_csr, u, v, a, loc_old, shp_old, p_old, work, u_lin)

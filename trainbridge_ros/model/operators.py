@@ -8,6 +8,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from . import core
 from .integrator import Scheme, banded_cholesky, banded_inverse_columns
 from .structure import Structure
 from .vehicle import Vehicle
@@ -30,18 +31,29 @@ def shared_csr(A: sp.spmatrix, B: sp.spmatrix) -> tuple[np.ndarray, np.ndarray, 
     return data_a, data_b, pattern.indices.astype(np.int64), pattern.indptr.astype(np.int64)
 
 
+def row_layout(upper: np.ndarray) -> np.ndarray:
+    """rows[j, m] = U[j, j + m] from scipy's upper band storage, zero past the end (band_solve_fixed)."""
+    w, n = upper.shape[0] - 1, upper.shape[1]
+    rows = np.zeros((n, w + 1))
+    for m in range(w + 1):
+        rows[: n - m, m] = upper[w - m, m:]
+    return np.ascontiguousarray(rows)
+
+
 class StructureOps:
     """Banded Cholesky of the structure's effective matrix, its columns at the running-beam DOFs, M/C/K."""
 
     def __init__(self, st: Structure, scheme: Scheme) -> None:
         self.st, self.scheme = st, scheme
         self.coeffs = scheme.coefficients()
-        self.cb = banded_cholesky(scheme.effective(st.M, st.C, st.K))
-        self.dinv = 1.0 / self.cb[-1]
+        self.upper = banded_cholesky(scheme.effective(st.M, st.C, st.K))
+        self.dinv = 1.0 / self.upper[-1]
+        # the factor as the core's step kernels take it: row layout when the band fits band_solve_fixed
+        self.cb = row_layout(self.upper) if self.upper.shape[0] - 1 == core.BAND else self.upper
         self.mc_csr = shared_csr(st.M, st.C)
         self.k_csr = csr_parts(st.K)
         self.run_dofs = st.run_dofs.astype(np.int64)
-        self.a_cols_t = banded_inverse_columns(self.cb, st.run_dofs.ravel())
+        self.a_cols_t = banded_inverse_columns(self.upper, st.run_dofs.ravel())
         self.deck_w_dofs = st.deck_w_dofs.astype(np.int64)
         self.deck_dofs = st.node_dofs[st.deck_nodes].astype(np.int64)
 
@@ -72,7 +84,7 @@ class StructureOps:
                 b += ap * E
             elif s == 1:
                 b -= alpha * E
-            U_new = sla.cho_solve_banded((self.cb, False), b)
+            U_new = sla.cho_solve_banded((self.upper, False), b)
             A_new = c0 * (U_new - U) - c2 * V - c3 * A
             V = V + dt * ((1 - gamma) * A + gamma * A_new)
             U, A = U_new, A_new
