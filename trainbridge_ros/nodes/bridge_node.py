@@ -29,7 +29,7 @@ class BridgeNode(Participant):
         self.deflection_pub = self.create_publisher(JointState, topics.DEFLECTION, topics.RELIABLE)
         self.create_subscription(Header, topics.STEP, self.on_step, topics.RELIABLE)
         self.create_subscription(Image, topics.CONTACT, self.on_contact, topics.RELIABLE)
-        self.ready()
+        self.ready([(self.interface_pub, 1), (self.deflection_pub, 2)])
 
     def on_step(self, msg: Header) -> None:
         index, n = topics.parse_step(msg.frame_id)

@@ -64,7 +64,7 @@ class MonitorNode(Participant):
         for topic, cls in recorded.items():
             self.create_subscription(cls, topic, lambda data, t=topic: self.on_raw(t, data), topics.RELIABLE,
                                      raw=True)
-        self.ready()
+        self.ready([(self.factors_pub, 1), (self.diag_pub, 1)])
 
     def on_raw(self, topic: str, data: bytes) -> None:
         self.bag.write(topic, data)

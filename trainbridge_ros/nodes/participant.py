@@ -5,8 +5,11 @@ from __future__ import annotations
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from std_msgs.msg import Header
 
 from ..model.scenario import Scenario
@@ -27,9 +30,21 @@ class Participant(Node):
         self.ack_pub = self.create_publisher(Header, topics.ACK, topics.RELIABLE)
         self.finished = False
 
-    def ready(self) -> None:
-        """Called last in a participant's constructor: sim_node counts these subscriptions before step 0."""
+    def ready(self, expected: list[tuple[Publisher, int]]) -> None:
+        """Called last in a participant's constructor with (publisher, subscribers it must reach).
+
+        Once every publisher has matched that many subscriptions (pairwise DDS discovery done, so the first
+        step does not stall in another process), the participant acknowledges 'ready' to sim_node.
+        """
         self.create_subscription(Header, topics.END_TOPIC, self._on_end, topics.RELIABLE)
+        expected = [*expected, (self.ack_pub, 1)]
+
+        def check() -> None:
+            if all(pub.get_subscription_count() >= n for pub, n in expected):
+                self.ack(0, topics.READY)
+                self.destroy_timer(timer)
+
+        timer = self.create_timer(0.02, check, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
     def _on_end(self, msg: Header) -> None:
         self.on_end(ns_of(msg.stamp))

@@ -96,16 +96,16 @@ class Graph:
             self.executor.spin_once(timeout_sec=0.05)
 
     def wait_for_participants(self) -> None:
-        """Until every participant is up and the graph's data topics are discovered (no stall at step 0)."""
-        need = {topics.END_TOPIC: len(PARTICIPANTS), topics.STEP: 2, topics.INTERFACE: 1, topics.CONTACT: 2,
-                topics.DEFLECTION: 2, topics.ACK: 1}
+        """Until every participant reports its publishers matched and sim_node's own are (no stall at step 0)."""
+        own = {self.sim.step_pub: 2, self.sim.end_pub: len(PARTICIPANTS)}
 
         def ready() -> bool:
-            return all(self.sim.count_subscribers(t) >= n for t, n in need.items())
+            return (self.sim.acks.get(topics.READY, set()) >= set(PARTICIPANTS)
+                    and all(pub.get_subscription_count() >= n for pub, n in own.items()))
 
         def missing() -> str:
-            return "participants not all up: " + ", ".join(
-                f"{t} has {self.sim.count_subscribers(t)} of {n} subscribers" for t, n in need.items())
+            lost = sorted(set(PARTICIPANTS) - self.sim.acks.get(topics.READY, set()))
+            return f"participant(s) not ready within {STARTUP_TIMEOUT_S:g} s: {', '.join(lost) or 'sim_node topics'}"
 
         self.spin_until(ready, STARTUP_TIMEOUT_S, missing)
 

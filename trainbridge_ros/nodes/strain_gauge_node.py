@@ -30,7 +30,7 @@ class StrainGaugeNode(Participant):
         self.last: tuple[int, np.ndarray] | None = None
         self.strain_pub = self.create_publisher(JointState, topics.STRAIN, topics.RELIABLE)
         self.create_subscription(JointState, topics.DEFLECTION, self.on_deflection, topics.RELIABLE)
-        self.ready()
+        self.ready([(self.strain_pub, 1)])
 
     def on_deflection(self, msg: JointState) -> None:
         eps = self.conditioner(self.gauges.strain(np.asarray(msg.position), np.asarray(msg.effort)))

@@ -16,6 +16,7 @@ DIAGNOSTICS = "/diagnostics"
 SUMMARY = "/monitor/summary"
 
 END = "end"  # frame_id of the acknowledgement of /sim/end
+READY = "ready"  # frame_id of a participant's acknowledgement that its publishers are matched
 
 # transient-local so a participant that joins late (another process) still gets what it missed
 RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,

@@ -22,7 +22,7 @@ class VehicleNode(Participant):
         self.part.warm_up()
         self.contact_pub = self.create_publisher(Image, topics.CONTACT, topics.RELIABLE)
         self.create_subscription(Image, topics.INTERFACE, self.on_interface, topics.RELIABLE)
-        self.ready()
+        self.ready([(self.contact_pub, 2)])
 
     def on_interface(self, msg: Image) -> None:
         index, fingerprint = msg.header.frame_id.split()
