@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .core import HERTZ, LINEAR, PRESCRIBED
 from .scenario import Scenario
 
-HERTZ, LINEAR, PRESCRIBED = 0, 1, 2
 STEPS_PER_CONTACT_PERIOD = 20  # minimum time steps per period of the wheel-on-contact-spring mode
 
 
@@ -24,12 +24,6 @@ class ContactLaw:
     kind: int
     coefficient: float  # C_H [N/m^1.5] for Hertz, k [N/m] for linear
     allow_tension: bool
-
-    def force(self, delta: np.ndarray) -> np.ndarray:
-        """Contact force for penetration delta (positive = compression) [N]."""
-        if self.kind == HERTZ:
-            return self.coefficient * np.maximum(delta, 0.0) ** 1.5
-        return self.coefficient * (delta if self.allow_tension else np.maximum(delta, 0.0))
 
     def penetration(self, force: np.ndarray) -> np.ndarray:
         """Inverse of force() for compressive loads [m]."""

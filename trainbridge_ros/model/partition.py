@@ -126,10 +126,6 @@ class VehiclePartition:
         probe.__dict__.update({k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in self.__dict__.items()})
         probe.advance(np.zeros((1, self.sy.vehicle.n_wheels)))
 
-    def wheel_x(self) -> np.ndarray:
-        """Wheel positions now [m]."""
-        return self.sy.wheel_x0 + self.sy.speed * self.step * self.sy.dt
-
 
 def coupling_steps(n_steps: int, k: int) -> list[int]:
     """Sizes of the coupling steps covering n_steps (the last may be shorter)."""

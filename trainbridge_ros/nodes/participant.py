@@ -64,11 +64,3 @@ class Participant(Node):
     def ack(self, ns: int, frame: str = "") -> None:
         """Tell sim_node this participant has finished the step stamped ns (or the end)."""
         self.ack_pub.publish(header(ns, self.get_name() + (f" {frame}" if frame else "")))
-
-    def step_ns(self, step: int) -> int:
-        """Sim time [ns] after integration step `step` (integer arithmetic: no drift)."""
-        return step * self.dt_ns
-
-    @property
-    def dt_ns(self) -> int:
-        return round(self.system.dt * 1e9)
