@@ -14,6 +14,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 TIMEOUT_S = 180
+SESSIONS: list[int] = []  # session ids of the sim_node processes started here (their children share them)
 
 
 def ros_env() -> dict[str, str]:
@@ -30,8 +31,10 @@ def start_sim(bag_dir: Path, *params: str, params_file: Path | None = None) -> s
     args += ["-p", f"monitor.bag_dir:={bag_dir}"]
     for p in params:
         args += ["-p", p]
-    return subprocess.Popen(args, env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    proc = subprocess.Popen(args, env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
+    SESSIONS.append(proc.pid)
+    return proc
 
 
 def finish(proc: subprocess.Popen, timeout: float = TIMEOUT_S) -> tuple[int, str, str]:
@@ -49,9 +52,14 @@ def run_sim(bag_dir: Path, *params: str, params_file: Path | None = None) -> tup
 
 
 def node_processes() -> list[str]:
-    """Command lines of any trainbridge node process still alive (should be none after a test)."""
-    out = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
-    return [ln for ln in out.splitlines() if "trainbridge_ros.nodes." in ln and "ps -eo" not in ln]
+    """Command lines of node processes started by these tests that are still alive (should be none)."""
+    out = subprocess.run(["ps", "-ww", "-eo", "sid=,args="], capture_output=True, text=True).stdout
+    alive = []
+    for ln in out.splitlines():
+        sid, _, args = ln.strip().partition(" ")
+        if sid.isdigit() and int(sid) in SESSIONS and "trainbridge_ros.nodes." in args:
+            alive.append(args)
+    return alive
 
 
 def wait_no_processes(timeout: float = 15.0) -> list[str]:

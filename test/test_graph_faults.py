@@ -24,6 +24,16 @@ def test_bad_parameter_stops_at_start(tmp_path, param, fragment):
     assert wait_no_processes() == []
 
 
+def child_pid(proc: subprocess.Popen, name: str) -> int:
+    """PID of sim_node's child process running the named node (same session as sim_node)."""
+    out = subprocess.run(["ps", "-ww", "-eo", "pid=,sid=,args="], capture_output=True, text=True).stdout
+    for ln in out.splitlines():
+        pid, sid, args = ln.split(None, 2)
+        if int(sid) == proc.pid and f"trainbridge_ros.nodes.{name}" in args:
+            return int(pid)
+    raise AssertionError(f"no {name} child of sim_node: {node_processes()}")
+
+
 def _wait_for_progress(proc, bag_dir, seconds=60):
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
@@ -38,10 +48,7 @@ def _wait_for_progress(proc, bag_dir, seconds=60):
 def test_participant_that_dies_stops_the_run(tmp_path):
     proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0")
     _wait_for_progress(proc, tmp_path)
-    victims = [ln for ln in subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
-               .splitlines() if "trainbridge_ros.nodes.vehicle_node" in ln]
-    assert victims, node_processes()
-    os.kill(int(victims[0].split()[0]), signal.SIGKILL)
+    os.kill(child_pid(proc, "vehicle_node"), signal.SIGKILL)
     code, _, err = finish(proc, 60)
     assert code == 1 and "vehicle_node" in err, err[-2000:]
     msgs = read_bag(only_bag(tmp_path))  # closed and readable, holding the run up to the stop
@@ -63,9 +70,7 @@ def test_interrupt_stops_every_node_and_closes_the_bag(tmp_path, sig):
 def test_hung_participant_times_out_naming_it(tmp_path):
     proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0", "sim.participant_timeout_s:=3.0")
     _wait_for_progress(proc, tmp_path)
-    victims = [ln for ln in subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
-               .splitlines() if "trainbridge_ros.nodes.strain_gauge_node" in ln]
-    pid = int(victims[0].split()[0])
+    pid = child_pid(proc, "strain_gauge_node")
     os.kill(pid, signal.SIGSTOP)
     try:
         code, _, err = finish(proc, 60)
