@@ -83,6 +83,11 @@ def resolve_path(name: str | os.PathLike) -> Path:
     raise FileNotFoundError(f"scenario file {name!s} not found (nor {shipped})")
 
 
+def parse_value(text: str) -> Any:
+    """A command-line value read as YAML (5e-5, true, [1.0, 2.0], hertz) with the same rules as the files."""
+    return yaml.load(text, Loader=_Yaml12Loader)  # noqa: S506 - safe loader subclass
+
+
 def flatten_params_file(doc: Any, source: str) -> dict[str, Any]:
     """Flatten a ROS 2 params file (``node: {ros__parameters: {...}}``) into dotted keys."""
     if not isinstance(doc, dict) or len(doc) != 1:

@@ -14,6 +14,7 @@ import numpy as np
 from .. import api
 from ..model.errors import ConfigError, SolverError
 from ..model.metrics import rissb_verdict
+from ..model.scenario import parse_value
 from .plots import speed_curves, time_histories
 from .progress import Progress
 
@@ -111,7 +112,7 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
         key, sep, value = item.partition("=")
         if not sep:
             raise ConfigError("--set", item, "KEY=VALUE")
-        out[key.strip()] = yaml.load(value, Loader=_Yaml12Loader)  # noqa: S506 - safe loader subclass
+        out[key.strip()] = parse_value(value)
     return out
 
 
