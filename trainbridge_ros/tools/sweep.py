@@ -103,9 +103,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
     """KEY=VALUE pairs, values parsed as YAML scalars/lists (so 5e-5, true, [1, 2] work)."""
-    import yaml
 
-    from ..model.scenario import _Yaml12Loader
 
     out = {}
     for item in items:
