@@ -22,8 +22,24 @@ class TerminatedError(Exception):
     """SIGTERM received: unwind like Ctrl-C so that every finally block (bags!) runs."""
 
 
+class _Stop:
+    requested = False
+
+
 def _on_sigterm(signum: int, frame: object) -> None:
-    raise TerminatedError()
+    # only a flag: raising here could surface inside an rclpy C++ callback as an unrelated RuntimeError
+    _Stop.requested = True
+
+
+def install_sigterm() -> None:
+    """SIGTERM asks the spin loops to stop; they raise TerminatedError (or return) from Python code."""
+    signal.signal(signal.SIGTERM, _on_sigterm)
+
+
+def check_stop() -> None:
+    """Raise TerminatedError if SIGTERM has been received."""
+    if _Stop.requested:
+        raise TerminatedError()
 
 
 def make_executor() -> EventsExecutor:
@@ -34,13 +50,14 @@ def make_executor() -> EventsExecutor:
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """main() of a single-node executable."""
     rclpy.init(args=args if args is not None else sys.argv)
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    install_sigterm()
     node = None
     try:
         node = factory()
         executor = make_executor()
         executor.add_node(node)
         while rclpy.ok() and not getattr(node, "finished", False):
+            check_stop()
             executor.spin_once(timeout_sec=0.1)
         end = time.monotonic() + FINISH_GRACE_S  # let the last acknowledgements leave before exiting
         while time.monotonic() < end:

@@ -23,7 +23,16 @@ from .bridge_node import BridgeNode
 from .messages import header, ns_of, stamp
 from .monitor_node import MonitorNode
 from .params import declare_scenario
-from .runtime import EXIT_CONFIG, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, TerminatedError, make_executor
+from .runtime import (
+    EXIT_CONFIG,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    TerminatedError,
+    check_stop,
+    install_sigterm,
+    make_executor,
+)
 from .strain_gauge_node import StrainGaugeNode
 from .vehicle_node import VehicleNode
 
@@ -90,6 +99,7 @@ class Graph:
     def spin_until(self, done, timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
         while not done():
+            check_stop()
             if time.monotonic() > deadline:
                 raise ParticipantError(what())
             self.check_children()
@@ -180,7 +190,7 @@ def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     ros_args = argv[argv.index("--ros-args") + 1:] if "--ros-args" in argv else []
     rclpy.init(args=argv)
-    signal.signal(signal.SIGTERM, lambda s, f: (_ for _ in ()).throw(TerminatedError()))
+    install_sigterm()
     graph = None
     try:
         sim = SimNode()

@@ -126,7 +126,9 @@ def render(n: dict[str, Any]) -> str:
             "- 60E1 rail; track supports 200 MN/m every 1.25 m with 1e5 N s/m; rail to deck 200 MN/m with "
             "5e4 N s/m; rigid abutments (the single span has no pier); two-span pier damper 1e5 N s/m.",
             "- Deck Rayleigh damping 2 % in modes 1 and 2 (EN 1991-2); car-body and bogie pitch inertias of uniform "
-            "bodies; start 10 m before the bridge in static equilibrium.", "",
+            "bodies; start 10 m before the bridge in static equilibrium.",
+            "- Deck mesh: 10 elements of 0.657 m per 6.57 m of deck (11 nodes). The paper's '11 segments each "
+            "0.657 m' would be 7.23 m, longer than the span; we read it as 11 nodes (segment masses).", "",
             "## Verification of the physics core", "",
             "![moving force](validation/verification_moving_force.png) ![dt](validation/verification_dt.png)", "",
             f"Moving constant force on the bare span: FE peak amplification {v['daf_peak']:.3f} at alpha = "
