@@ -39,8 +39,8 @@ def descriptor(name: str, p: Param) -> ParameterDescriptor:
     return d
 
 
-def declare_scenario(node: Node, extra: dict[str, tuple[Any, ParameterDescriptor]]) -> tuple[Scenario, dict]:
-    """Declare the scenario keys plus the node's own; return the validated scenario and the extras.
+def declare_scenario(node: Node) -> Scenario:
+    """Declare the scenario keys as the node's parameters and return the validated scenario.
 
     Defaults come from the shipped scenario named by the 'scenario' parameter, so a node started with
     no params file runs config/single_span.yaml; the params file and -p overrides win over them.
@@ -61,18 +61,11 @@ def declare_scenario(node: Node, extra: dict[str, tuple[Any, ParameterDescriptor
                               "ROS parameter") from exc
         except InvalidParameterValueException as exc:
             raise ConfigError(key, _override(node, key), p.describe(), "ROS parameter") from exc
-    extras = {}
-    for key, (default, desc) in extra.items():
-        try:
-            extras[key] = node.declare_parameter(key, default, desc).value
-        except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
-            raise ConfigError(key, _override(node, key), desc.additional_constraints or str(exc),
-                              "ROS parameter") from exc
-    declared = set(values) | set(extras) | {"scenario", "use_sim_time"}
+    declared = set(values) | {"scenario", "use_sim_time"}
     for key in _overrides(node):
         if key not in declared:
             raise ConfigError(key, _override(node, key), "not a parameter of this node", "ROS parameter")
-    return validate(values, f"ROS parameters of {node.get_name()}"), extras
+    return validate(values, f"ROS parameters of {node.get_name()}")
 
 
 def _overrides(node: Node) -> dict[str, Any]:

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -16,17 +13,16 @@ from ..model.scenario import Scenario
 from ..model.system import System, build_system
 from . import topics
 from .messages import header, ns_of
+from .params import declare_scenario
 
 
 class Participant(Node):
     """A node that answers every /sim/step of the lock-step protocol with a /sim/ack."""
 
-    def __init__(self, name: str, extra: dict[str, tuple[Any, ParameterDescriptor]] | None = None) -> None:
+    def __init__(self, name: str) -> None:
         super().__init__(name, parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
-        from .params import declare_scenario
-
-        self.scenario, self.options = declare_scenario(self, extra or {})
-        self.system: System = build_system(self.scenario)
+        self.sc: Scenario = declare_scenario(self)
+        self.system: System = build_system(self.sc)
         self.ack_pub = self.create_publisher(Header, topics.ACK, topics.RELIABLE)
         self.finished = False
 
@@ -56,10 +52,6 @@ class Participant(Node):
 
     def close(self) -> None:
         """Release resources on any exit (normal, error, Ctrl-C); must be safe to call twice."""
-
-    @property
-    def sc(self) -> Scenario:
-        return self.scenario
 
     def ack(self, ns: int, frame: str = "") -> None:
         """Tell sim_node this participant has finished the step stamped ns (or the end)."""

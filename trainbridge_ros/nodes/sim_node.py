@@ -53,7 +53,7 @@ class SimNode(Node):
 
     def __init__(self) -> None:
         super().__init__("sim_node", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
-        self.scenario, _ = declare_scenario(self, {})
+        self.scenario = declare_scenario(self)
         self.system = build_system(self.scenario)
         self.dt_ns = round(self.system.dt * 1e9)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.RELIABLE)
