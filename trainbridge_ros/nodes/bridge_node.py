@@ -1,4 +1,4 @@
-"""bridge_node: integrates track and bridge; publishes the interface model and the deck deflection."""
+"""bridge_node: integrates track and bridge; publishes the free rail response and the deck deflection."""
 
 from __future__ import annotations
 
@@ -44,7 +44,7 @@ class BridgeNode(Participant):
         m = matrix_of(msg)
         nw = m.shape[1] // 2
         n = self.pending[1]
-        expected_x = self.system.wheel_x0 + self.system.speed * (self.part.step + n) * self.system.dt
+        expected_x = self.system.wheel_x((self.part.step + n) * self.system.dt)
         if np.max(np.abs(m[-1, :nw] - expected_x)) > POSITION_TOLERANCE_M:
             self.get_logger().error("vehicle wheel positions disagree with the scenario's; check both use one file")
         out = self.part.advance(m[:, nw:])

@@ -33,8 +33,7 @@ class VehicleNode(Participant):
         n = r_free.shape[0]
         step0 = self.part.step
         loads, _ = self.part.advance(r_free)
-        steps = step0 + 1 + np.arange(n)
-        x = self.system.wheel_x0[None, :] + self.system.speed * steps[:, None] * self.system.dt
+        x = self.system.wheel_x((step0 + 1 + np.arange(n)) * self.system.dt)
         ns = ns_of(msg.header.stamp)
         self.contact_pub.publish(matrix_msg(ns, index, np.hstack([x, loads])))
         self.ack(ns)
