@@ -21,12 +21,18 @@ def wheel_window(wheel_x: np.ndarray, span_start: float, span_end: float, margin
 
 def wheel_load_metrics(loads: np.ndarray, static: np.ndarray, window: np.ndarray) -> dict[str, float]:
     """Dynamic factor (Eq. 10 on wheel load) and unloading rate 1 - Pmin/Pstatic, worst wheel."""
-    hi = np.where(window, loads, -np.inf).max(axis=0)
-    lo = np.where(window, loads, np.inf).min(axis=0)
-    seen = window.any(axis=0)
-    df = np.where(seen, (hi - static) / static, np.nan)
-    unload = np.where(seen, 1.0 - lo / static, np.nan)
-    return {"dynamic_factor": float(np.nanmax(df)), "unloading_rate": float(np.nanmax(unload)),
+    return load_factors(np.where(window, loads, -np.inf).max(axis=0), np.where(window, loads, np.inf).min(axis=0),
+                        static)
+
+
+def load_factors(hi: np.ndarray, lo: np.ndarray, static: np.ndarray) -> dict[str, float]:
+    """The wheel-load metrics from each wheel's extreme loads (+-inf where a wheel was never in the window)."""
+    seen = np.isfinite(hi)
+    if not seen.any():
+        return {"dynamic_factor": 0.0, "unloading_rate": 0.0, "max_wheel_load_n": float("nan"),
+                "min_wheel_load_n": float("nan")}
+    s = static[seen]
+    return {"dynamic_factor": float(np.max((hi[seen] - s) / s)), "unloading_rate": float(np.max(1.0 - lo[seen] / s)),
             "max_wheel_load_n": float(hi[seen].max()), "min_wheel_load_n": float(lo[seen].min())}
 
 
@@ -70,17 +76,9 @@ class RunningMetrics:
         self.lo = np.minimum(self.lo, np.where(win, loads, np.inf).min(axis=0))
 
     def report(self) -> dict[str, float | str]:
-        seen = np.isfinite(self.hi)
         m: dict[str, float | str] = {
             "max_deflection_m": self.max_deflection, "static_deflection_m": self.static_deflection,
             "impact_factor": impact_factor(self.max_deflection, self.static_deflection)}
-        if seen.any():
-            s = self.static_loads[seen]
-            m.update(dynamic_factor=float(np.max((self.hi[seen] - s) / s)),
-                     unloading_rate=float(np.max(1.0 - self.lo[seen] / s)),
-                     max_wheel_load_n=float(self.hi[seen].max()), min_wheel_load_n=float(self.lo[seen].min()))
-        else:
-            m.update(dynamic_factor=0.0, unloading_rate=0.0, max_wheel_load_n=float("nan"),
-                     min_wheel_load_n=float("nan"))
+        m.update(load_factors(self.hi, self.lo, self.static_loads))
         m["rissb_verdict"] = rissb_verdict(float(m["unloading_rate"]), self.limit, self.warn_margin)
         return m
