@@ -108,5 +108,19 @@ class SignalConditioner:
             return y
         if self.state is None:  # start settled on the first sample: no filter start-up transient
             self.state = sig.sosfilt_zi(self.sos)[:, :, None] * y[None, None, :]
-        out, self.state = sig.sosfilt(self.sos, y[None, :], axis=0, zi=self.state)
-        return out[0]
+        return sos_sample(self.sos, self.state, y)
+
+
+def sos_sample(sos: np.ndarray, state: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """One sample of every channel x (n,) through the second-order sections sos (n_sections, 6), in place on
+    state (n_sections, 2, n): scipy.signal.sosfilt's transposed direct form II, without its per-call set-up
+    (which costs more than the filter for one sample).
+
+    Per section: y = b0 x + z0;  z0 <- b1 x - a1 y + z1;  z1 <- b2 x - a2 y;  the next section filters y.
+    """
+    for (b0, b1, b2, _, a1, a2), z in zip(sos, state, strict=True):
+        y = b0 * x + z[0]
+        z[0] = b1 * x - a1 * y + z[1]
+        z[1] = b2 * x - a2 * y
+        x = y
+    return x

@@ -69,12 +69,14 @@ class Participant(Node):
         system: the system built from that scenario, shared by the nodes of one process.
         run_id: the run to take part in; 0: the one announced on `_sim/run`.
         node_name: the default node name (the role's label).
+        acknowledge: sim_node's ack handler, when it runs in this process: acknowledgements are then a call
+            instead of a `_sim/ack` message (two publishes and a delivery less per participant and step).
     """
 
     role: Role
 
     def __init__(self, scenario: Scenario | None = None, system: System | None = None, run_id: int = 0,
-                 node_name: str | None = None) -> None:
+                 node_name: str | None = None, acknowledge: Callable[[Ack], None] | None = None) -> None:
         # no use_sim_time: a participant never reads its clock (it stamps everything from the step orders), and
         # the /clock subscription it would bring is one more callback per coupling step in every node
         super().__init__(node_name or self.role.label)
@@ -86,6 +88,7 @@ class Participant(Node):
         self.scenario: Scenario = declare_scenario(self, scenario)
         self.system: System = system if system is not None else build_system(self.scenario)
         self.ack_pub = self.create_publisher(JointState, topics.ACK, topics.PROTOCOL)
+        self.acknowledge = acknowledge
         self.ready_pub = self.create_publisher(String, topics.READY, topics.HANDSHAKE)
         self.finished = False
         self.failure: str | None = None  # set when this node cannot go on: the run stops (exit 1)
@@ -175,4 +178,8 @@ class Participant(Node):
 
     def ack(self, ns: int, kind: AckKind = AckKind.STEP) -> None:
         """Tell sim_node this participant has finished the step stamped ns (or the end)."""
-        self.ack_pub.publish(ack_msg(Ack(self.run_id, self.role, kind, ns)))
+        ack = Ack(self.run_id, self.role, kind, ns)
+        if self.acknowledge is not None:
+            self.acknowledge(ack)
+        else:
+            self.ack_pub.publish(ack_msg(ack))

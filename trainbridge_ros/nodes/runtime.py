@@ -8,6 +8,7 @@ line exits 2 with one line before any work; a child of sim_node dies with its pa
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import re
 import signal
@@ -23,6 +24,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.impl.rcutils_logger import RcutilsLogger
+from rclpy.logging import LoggingSeverity
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
@@ -105,8 +107,15 @@ def check_stop() -> None:
 
 
 def _orphaned() -> bool:
+    parent = _parent_pid()
+    return parent is not None and os.getppid() != parent
+
+
+@functools.cache
+def _parent_pid() -> int | None:
+    # read once: check_stop runs on every loop turn, and the variable is set before this process starts
     parent = os.environ.get(PARENT_PID_ENV)
-    return parent is not None and os.getppid() != int(parent)
+    return int(parent) if parent is not None else None
 
 
 def follow_parent() -> None:
@@ -225,6 +234,18 @@ def teardown(executor: EventsExecutor | None, nodes: Sequence[Closable]) -> None
     for node in nodes:
         node.destroy_node()
     rclpy.try_shutdown()
+
+
+def log_info(logger: RcutilsLogger, message: str) -> None:
+    """logger.info(message) at a fraction of its cost, for logs inside a timed run.
+
+    rclpy's logger finds its caller with inspect.getframeinfo, which scans every loaded module (4-5 ms per
+    call with numba and scipy loaded); this passes the caller's name, file and line to rcutils directly.
+    """
+    if logger.is_enabled_for(LoggingSeverity.INFO):
+        caller = sys._getframe(1)
+        _rclpy.rclpy_logging_rcutils_log(LoggingSeverity.INFO, logger.name, message, caller.f_code.co_name,
+                                         caller.f_code.co_filename, caller.f_lineno)
 
 
 def report_error(prog: str, message: str) -> None:

@@ -20,7 +20,6 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -35,6 +34,7 @@ from . import topics
 from .bridge_node import BridgeNode
 from .messages import (
     RUN_ID_MAX,
+    Ack,
     AckKind,
     Announcement,
     End,
@@ -64,6 +64,7 @@ from .runtime import (
     check_stop,
     child_environment,
     init_ros,
+    log_info,
     make_executor,
     report_error,
     spin_once,
@@ -79,6 +80,7 @@ GRACE_S = 0.3  # spin after the end so the last messages reach the bag
 VERDICT_NUMBERS = ("impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
                    "max_wheel_load_n", "min_wheel_load_n")
 STARTUP_TIMEOUT_S = 60.0
+CHILD_CHECK_S = 0.02  # how often the wait loops look for participants that died or failed
 # publishers one twin has on each of its topics: one more is another twin in this namespace or a stray node
 OWN_PUBLISHERS = {topics.RUN: 1, topics.STEP: 1, topics.END_TOPIC: 1, topics.ACK: 4, topics.READY: 4,
                   topics.INTERFACE: 1, topics.CONTACT: 1, topics.DEFLECTION: 1, topics.DEFLECTION_PEAK: 1,
@@ -94,7 +96,9 @@ class SimNode(Node):
     """Publishes /clock and the step orders; advances only when every participant has acknowledged the step."""
 
     def __init__(self) -> None:
-        super().__init__("sim_node", parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        # no use_sim_time: sim_node owns sim time and never reads a clock of its own, and the /clock subscription
+        # that would bring is one more delivery per coupling step (of its own message)
+        super().__init__("sim_node")
         self.scenario = declare_scenario(self)
         self.system = build_system(self.scenario)
         check_pass_counts(self.system)
@@ -116,7 +120,10 @@ class SimNode(Node):
                                                            as_json(self.scenario.values))))
 
     def on_ack(self, msg: JointState) -> None:
-        ack = decode(self, ack_of, msg, self.names[topics.ACK])
+        self.take_ack(decode(self, ack_of, msg, self.names[topics.ACK]))
+
+    def take_ack(self, ack: Ack) -> None:
+        """Count an acknowledgement: from `_sim/ack`, or called by a participant in this process."""
         if ack.run_id != self.run_id:
             self.ignored += 1
             return
@@ -177,7 +184,7 @@ class Graph:
         self.children: dict[str, subprocess.Popen] = {}
         if mode == "one_process":
             for cls in PARTICIPANTS.values():
-                node = cls(sim.scenario, sim.system, sim.run_id)
+                node = cls(sim.scenario, sim.system, sim.run_id, acknowledge=sim.take_ack)
                 self.nodes.append(node)
                 self.executor.add_node(node)
         elif mode == "multi_process":
@@ -197,11 +204,15 @@ class Graph:
 
     def spin_until(self, done: Callable[[], bool], timeout: float, what: Callable[[], str]) -> None:
         clock = ProgressClock()  # a pause of the process (Ctrl-Z) is not a participant failing to answer
+        checked = -CHILD_CHECK_S
         while not done():
             check_stop()
-            if clock.tick() > timeout:
+            waited = clock.tick()
+            if waited > timeout:
                 raise ParticipantError(what())
-            self.check_children()
+            if waited - checked >= CHILD_CHECK_S:  # a wait(2) per child: not on every callback
+                self.check_children()
+                checked = waited
             spin_once(self.executor, 0.05)
 
     def wait_for_participants(self) -> None:
@@ -301,7 +312,7 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
         step += n
         if step / system.n_steps >= next_report:
             t = step * system.dt
-            log.info(f"{100 * step / system.n_steps:3.0f} %  t = {t:.3f} s  {pace.describe(t)}")
+            log_info(log, f"{100 * step / system.n_steps:3.0f} %  t = {t:.3f} s  {pace.describe(t)}")
             sim.check_alone()
             next_report += 0.1
     wall = time.monotonic() - pace.t0
