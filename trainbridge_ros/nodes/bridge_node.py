@@ -45,7 +45,7 @@ class BridgeNode(Participant):
         # the deck acceleration of every sub-step, for the EN 1990 check (monitor_node)
         self.accelerations = StepAccelerations(self.system.dt, self.system.scheme.gamma, len(st.deck_x))
         self.acceleration_pub = self.create_publisher(PointCloud2, topics.DECK_ACCELERATION, topics.OUTPUT)
-        self.create_subscription(JointState, topics.INTERFACE, self.on_interface, topics.PROTOCOL)
+        self.subscribe(JointState, topics.INTERFACE, self.on_interface, topics.PROTOCOL)
         self.ready([(self.contact_pub, 2), (self.deflection_pub, 2), (self.peak_pub, 1), (self.acceleration_pub, 1)])
 
     @property
@@ -65,11 +65,11 @@ class BridgeNode(Participant):
         out = self.part.advance(interface.matrix)
         x = self.system.wheel_x((step0 + 1 + np.arange(n)) * self.system.dt)
         ns = interface.ns
-        self.contact_pub.publish(coupling_msg(Coupling(self.run_id, interface.index, ns,
+        self.publish(self.contact_pub, coupling_msg(Coupling(self.run_id, interface.index, ns,
                                                        np.hstack([x, out.wheel_loads]))))
         last = out.deck[-1]
-        self.deflection_pub.publish(deflection_msg(ns, self.deck_names, Deflection(ns, last[:, 0], last[:, 2],
-                                                                                   last[:, 1])))
+        self.publish(self.deflection_pub, deflection_msg(ns, self.deck_names, Deflection(ns, last[:, 0], last[:, 2],
+                                                                                         last[:, 1])))
         self.peak_pub.publish(deflection_peak_msg(self.deck_names, DeflectionPeak(ns, out.peak_deflection())))
         t, acc = self.accelerations.add(out.deck[:, :, 2])
         self.acceleration_pub.publish(deck_acceleration_msg(self.deck_names, DeckAcceleration(ns, t, acc)))

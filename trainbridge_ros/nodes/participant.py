@@ -9,7 +9,7 @@ of another run are ignored; a second announcement, or a malformed message, stops
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
@@ -17,6 +17,7 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -24,6 +25,7 @@ from ..model.partition import coupling_steps
 from ..model.scenario import Scenario
 from ..model.system import System, build_system
 from . import topics
+from .intra_process import IntraProcess
 from .messages import (
     Ack,
     AckKind,
@@ -61,6 +63,11 @@ def decode(node: Node, decoder: Callable[..., T], msg: object, name: str, *args:
         raise ProtocolError(f"{exc} ({publishers_on(node, name)})") from None
 
 
+def local_subscribers(intra: IntraProcess | None, publisher: Publisher) -> int:
+    """Subscribers of the publisher's topic served by intra-process calls (none without them)."""
+    return intra.subscribers(publisher.topic_name) if intra is not None else 0
+
+
 class Participant(Node):
     """A node that answers every /sim/step of the lock-step protocol with a /sim/ack.
 
@@ -69,14 +76,14 @@ class Participant(Node):
         system: the system built from that scenario, shared by the nodes of one process.
         run_id: the run to take part in; 0: the one announced on `_sim/run`.
         node_name: the default node name (the role's label).
-        acknowledge: sim_node's ack handler, when it runs in this process: acknowledgements are then a call
-            instead of a `_sim/ack` message (two publishes and a delivery less per participant and step).
+        intra: sim_node's intra-process deliveries, when it runs in this process: the protocol and data
+            messages of the nodes of this process, and the acknowledgements, then come by a call.
     """
 
     role: Role
 
     def __init__(self, scenario: Scenario | None = None, system: System | None = None, run_id: int = 0,
-                 node_name: str | None = None, acknowledge: Callable[[Ack], None] | None = None) -> None:
+                 node_name: str | None = None, intra: IntraProcess | None = None) -> None:
         # no use_sim_time: a participant never reads its clock (it stamps everything from the step orders), and
         # the /clock subscription it would bring is one more callback per coupling step in every node
         super().__init__(node_name or self.role.label)
@@ -88,7 +95,7 @@ class Participant(Node):
         self.scenario: Scenario = declare_scenario(self, scenario)
         self.system: System = system if system is not None else build_system(self.scenario)
         self.ack_pub = self.create_publisher(JointState, topics.ACK, topics.PROTOCOL)
-        self.acknowledge = acknowledge
+        self.intra = intra
         self.ready_pub = self.create_publisher(String, topics.READY, topics.HANDSHAKE)
         self.finished = False
         self.failure: str | None = None  # set when this node cannot go on: the run stops (exit 1)
@@ -110,10 +117,11 @@ class Participant(Node):
         handshake (role, scenario, structure fingerprint) to sim_node.
         """
         self.create_subscription(JointState, topics.END_TOPIC, self._on_end, topics.PROTOCOL)
-        expected = [*expected, (self.ack_pub, 1), (self.ready_pub, 1)]
+        expected = [*expected, (self.ready_pub, 1)] + ([] if self.intra else [(self.ack_pub, 1)])
 
         def check() -> None:
-            if self.run_id and all(pub.get_subscription_count() >= n for pub, n in expected):
+            if self.run_id and all(pub.get_subscription_count() >= n - local_subscribers(self.intra, pub)
+                                   for pub, n in expected):
                 self.ready_pub.publish(ready_msg(Ready(self.run_id, self.role, self.get_fully_qualified_name(),
                                                        as_json(self.scenario.values), self.fingerprint)))
                 self.destroy_timer(timer)
@@ -179,7 +187,20 @@ class Participant(Node):
     def ack(self, ns: int, kind: AckKind = AckKind.STEP) -> None:
         """Tell sim_node this participant has finished the step stamped ns (or the end)."""
         ack = Ack(self.run_id, self.role, kind, ns)
-        if self.acknowledge is not None:
-            self.acknowledge(ack)
+        if self.intra is not None:
+            self.intra.acknowledge(ack)
         else:
             self.ack_pub.publish(ack_msg(ack))
+
+    def subscribe(self, msg_type: type, topic: str, callback: Callable[[Any], None], qos: QoSProfile) -> None:
+        """A subscription to a topic the nodes of sim_node's process publish: by call in that process, else DDS."""
+        if self.intra is not None:
+            self.intra.subscribe(self.full(topic), callback)
+        else:
+            self.create_subscription(msg_type, topic, callback, qos)
+
+    def publish(self, publisher: Publisher, msg: object) -> None:
+        """Publish on DDS and hand msg to the subscribers of this process."""
+        publisher.publish(msg)
+        if self.intra is not None:
+            self.intra.publish(publisher.topic_name, msg)

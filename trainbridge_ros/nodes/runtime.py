@@ -92,9 +92,14 @@ def install_stop_signals() -> None:
 
 def spin_once(executor: EventsExecutor, timeout_sec: float) -> None:
     """executor.spin_once with stop signals deferred while callbacks run; raises TerminatedError after one."""
+    run_callbacks(lambda: executor.spin_once(timeout_sec=timeout_sec))
+
+
+def run_callbacks(callbacks: Callable[[], object]) -> None:
+    """callbacks() with stop signals deferred, as in spin_once; raises TerminatedError after one."""
     _Stop.deferred = True
     try:
-        executor.spin_once(timeout_sec=timeout_sec)
+        callbacks()
     finally:
         _Stop.deferred = False
     check_stop()

@@ -20,6 +20,7 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -32,6 +33,7 @@ from ..model.system import build_system
 from ..model.validity import check_result
 from . import topics
 from .bridge_node import BridgeNode
+from .intra_process import IntraProcess
 from .messages import (
     RUN_ID_MAX,
     Ack,
@@ -52,7 +54,7 @@ from .messages import (
 )
 from .monitor_node import MonitorNode
 from .params import as_json, check_same_scenario, declare_scenario
-from .participant import RUN_ID, Participant, decode, publishers_on
+from .participant import RUN_ID, Participant, decode, local_subscribers, publishers_on
 from .runtime import (
     EXIT_CONFIG,
     EXIT_FAILED,
@@ -67,6 +69,7 @@ from .runtime import (
     log_info,
     make_executor,
     report_error,
+    run_callbacks,
     spin_once,
     teardown,
 )
@@ -182,9 +185,10 @@ class Graph:
         self.executor.add_node(sim)
         self.nodes: list[Participant] = []
         self.children: dict[str, subprocess.Popen] = {}
+        self.intra = IntraProcess(sim.take_ack) if mode == "one_process" else None
         if mode == "one_process":
             for cls in PARTICIPANTS.values():
-                node = cls(sim.scenario, sim.system, sim.run_id, acknowledge=sim.take_ack)
+                node = cls(sim.scenario, sim.system, sim.run_id, intra=self.intra)
                 self.nodes.append(node)
                 self.executor.add_node(node)
         elif mode == "multi_process":
@@ -193,6 +197,12 @@ class Graph:
                        *child_ros_args(ros_args, sim.run_id)]
                 self.children[role.label] = subprocess.Popen(cmd, preexec_fn=_ignore_interrupt,
                                                              env=child_environment())  # they die with sim_node
+
+    def publish(self, publisher: Publisher, msg: object) -> None:
+        """Publish on DDS and hand msg to the participants of this process that subscribe to it."""
+        publisher.publish(msg)
+        if self.intra is not None:
+            self.intra.publish(publisher.topic_name, msg)
 
     def check_children(self) -> None:
         for node in self.nodes:
@@ -213,13 +223,17 @@ class Graph:
             if waited - checked >= CHILD_CHECK_S:  # a wait(2) per child: not on every callback
                 self.check_children()
                 checked = waited
-            spin_once(self.executor, 0.05)
+            if self.intra is None or not self.intra.pending:
+                spin_once(self.executor, 0.05)
+            else:
+                run_callbacks(self.intra.run_pending)
 
     def wait_for_participants(self) -> None:
         """Until every role has sent its handshake and sim_node's publishers are matched (no stall at step
         0); then every participant must hold sim_node's scenario and bridge and vehicle one structure model."""
         sim = self.sim
-        own = {sim.step_pub: 2, sim.end_pub: len(PARTICIPANTS), sim.run_pub: 0}
+        own = {sim.step_pub: 2 - local_subscribers(self.intra, sim.step_pub), sim.end_pub: len(PARTICIPANTS),
+               sim.run_pub: 0}
 
         def ready() -> bool:
             return (set(sim.readies) >= set(PARTICIPANTS)
@@ -307,7 +321,7 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
             due = pace.due(step * system.dt)
             graph.spin_until(lambda due=due: time.monotonic() >= due, timeout, lambda: "")
         sim.clock_pub.publish(Clock(clock=stamp(end_ns)))  # first: no message of this step is ahead of it
-        sim.step_pub.publish(step_msg(Step(sim.run_id, index, n, end_ns)))
+        graph.publish(sim.step_pub, step_msg(Step(sim.run_id, index, n, end_ns)))
         graph.wait_acks((AckKind.STEP, end_ns), timeout, f"step {index} (t = {end_ns / 1e9:.4f} s)")
         step += n
         if step / system.n_steps >= next_report:

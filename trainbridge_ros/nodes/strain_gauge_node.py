@@ -31,7 +31,7 @@ class StrainGaugeNode(Participant):
         self.count = 0
         self.last: tuple[int, np.ndarray] | None = None
         self.strain_pub = self.create_publisher(JointState, topics.STRAIN, topics.OUTPUT)
-        self.create_subscription(JointState, topics.DEFLECTION, self.on_deflection, topics.OUTPUT)
+        self.subscribe(JointState, topics.DEFLECTION, self.on_deflection, topics.OUTPUT)
         self.ready([(self.strain_pub, 1)])
 
     def on_deflection(self, msg: JointState) -> None:

@@ -30,8 +30,8 @@ class VehicleNode(Participant):
         self.n_wheels = self.system.vehicle.n_wheels
         self.pending: tuple[int, int] | None = None  # (coupling index, sub-steps) awaiting contact forces
         self.interface_pub = self.create_publisher(JointState, topics.INTERFACE, topics.PROTOCOL)
-        self.create_subscription(JointState, topics.STEP, self.on_step, topics.PROTOCOL)
-        self.create_subscription(JointState, topics.CONTACT, self.on_contact, topics.PROTOCOL)
+        self.subscribe(JointState, topics.STEP, self.on_step, topics.PROTOCOL)
+        self.subscribe(JointState, topics.CONTACT, self.on_contact, topics.PROTOCOL)
         self.ready([(self.interface_pub, 1)])
 
     @property
@@ -46,8 +46,8 @@ class VehicleNode(Participant):
             raise ProtocolError(f"{self.full(topics.STEP)}: step {step.index} ordered while step "
                                 f"{self.pending[0]} still awaits its contact forces")
         self.pending = (step.index, step.substeps)
-        self.interface_pub.publish(coupling_msg(Coupling(self.run_id, step.index, step.end_ns,
-                                                         self.part.interface(step.substeps))))
+        self.publish(self.interface_pub, coupling_msg(Coupling(self.run_id, step.index, step.end_ns,
+                                                               self.part.interface(step.substeps))))
 
     def on_contact(self, msg: JointState) -> None:
         topic = self.full(topics.CONTACT)

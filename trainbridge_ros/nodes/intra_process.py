@@ -1,0 +1,49 @@
+"""Deliveries between the nodes of one process without DDS, as ROS 2's intra-process communication does.
+
+In `sim.mode: one_process` sim_node and every participant share a process. A message one of them publishes
+still goes out on its topic (the monitor records it from there, outside tools see it); the nodes of the
+process that need it get the same message object by a call instead of a DDS delivery, and the
+acknowledgements go to sim_node by a call. A DDS delivery in one process costs a hand-over to the
+middleware's threads and back (about 0.2 ms per message on this 2-core machine under load), which was most
+of the graph's overhead per coupling step. Deliveries are queued and run by sim_node's loop in the order
+published, one callback at a time, never inside the publisher's own callback.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable
+
+from .messages import Ack
+
+
+class IntraProcess:
+    """Local subscribers by fully qualified topic name, the queue of their pending deliveries, sim_node's acks.
+
+    Args:
+        acknowledge: sim_node's handler of an acknowledgement.
+    """
+
+    def __init__(self, acknowledge: Callable[[Ack], None]) -> None:
+        self.acknowledge = acknowledge
+        self.callbacks: dict[str, list[Callable[[object], None]]] = {}
+        self.pending: deque[tuple[Callable[[object], None], object]] = deque()
+
+    def subscribe(self, topic: str, callback: Callable[[object], None]) -> None:
+        self.callbacks.setdefault(topic, []).append(callback)
+
+    def subscribers(self, topic: str) -> int:
+        """Local subscribers of the topic: the DDS subscriptions its publisher must not wait for."""
+        return len(self.callbacks.get(topic, ()))
+
+    def publish(self, topic: str, msg: object) -> None:
+        """Queue msg for every local subscriber of the topic (the caller has published it on DDS too)."""
+        self.pending.extend((callback, msg) for callback in self.callbacks.get(topic, ()))
+
+    def run_pending(self) -> bool:
+        """Run the queued deliveries, and those they queue, in order; whether there were any."""
+        ran = bool(self.pending)
+        while self.pending:
+            callback, msg = self.pending.popleft()
+            callback(msg)
+        return ran
