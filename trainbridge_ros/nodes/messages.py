@@ -10,6 +10,7 @@ message instead of a traceback or a wrong number.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from array import array
@@ -136,8 +137,10 @@ DECK_ACCELERATION_TIME = "t_s"
 
 def deck_acceleration_msg(names: list[str], d: DeckAcceleration) -> PointCloud2:
     """One point per sub-step: field `t_s`, then one float64 field per deck node (named as bridge/deflection)."""
-    columns = dict(zip(names, np.asarray(d.acceleration).T, strict=True))
-    return float_cloud(d.ns, {DECK_ACCELERATION_TIME: d.t, **columns})
+    acceleration = np.asarray(d.acceleration, dtype=float)
+    if acceleration.shape[1:] != (len(names),):
+        raise ValueError(f"deck acceleration of shape {acceleration.shape} for {len(names)} deck nodes")
+    return float_table_cloud(d.ns, (DECK_ACCELERATION_TIME, *names), np.column_stack([d.t, acceleration]))
 
 
 def deck_acceleration_of(msg: PointCloud2, topic: str, n_nodes: int) -> DeckAcceleration:
@@ -146,14 +149,14 @@ def deck_acceleration_of(msg: PointCloud2, topic: str, n_nodes: int) -> DeckAcce
         raise ProtocolError(f"{topic}: a deck acceleration with fields {names[:3]}... ({len(names)}); expected "
                             f"{DECK_ACCELERATION_TIME} and one field per deck node ({n_nodes})")
     try:
-        columns = float_cloud_columns(msg)
+        table = float_cloud_table(msg)
     except ValueError as exc:
         raise ProtocolError(f"{topic}: {exc}") from None
-    t = columns.pop(DECK_ACCELERATION_TIME)
+    t = table[:, 0]
     ns = ns_of(msg.header.stamp)
     if len(t) == 0 or abs(t[-1] - ns / NS) > 1e-9:
         raise ProtocolError(f"{topic}: the last sample's time {t[-1:]} s is not the stamp {ns / NS:.9f} s")
-    return DeckAcceleration(ns, t, np.stack(list(columns.values()), axis=1))
+    return DeckAcceleration(ns, t, table[:, 1:])
 
 
 # --- protocol records ---------------------------------------------------------------------------------
@@ -355,18 +358,44 @@ def summary_of(msg: String, topic: str) -> dict[str, Any]:
 
 def float_cloud(ns: int, columns: dict[str, np.ndarray], frame_id: str = "") -> PointCloud2:
     """One point per row, one float64 field per named column: sensor_msgs/PointCloud2, little-endian."""
-    names = list(columns)
-    table = np.ascontiguousarray(np.stack([np.asarray(columns[n], dtype="<f8") for n in names], axis=1))
-    fields = [PointField(name=n, offset=8 * i, datatype=PointField.FLOAT64, count=1) for i, n in enumerate(names)]
+    names = tuple(columns)
+    return float_table_cloud(ns, names, np.stack([np.asarray(columns[n], dtype=float) for n in names], axis=1),
+                             frame_id)
+
+
+def float_table_cloud(ns: int, names: tuple[str, ...], table: np.ndarray, frame_id: str = "") -> PointCloud2:
+    """float_cloud of a table (n_points, n_names) whose columns are the named fields."""
+    table = np.ascontiguousarray(table, dtype="<f8")
+    # data as array('B'): rclpy checks a bytes value element by element
     return PointCloud2(header=Header(stamp=stamp(ns), frame_id=frame_id), height=1, width=table.shape[0],
-                       fields=fields, is_bigendian=False,
-                       point_step=8 * len(names), row_step=8 * len(names) * table.shape[0], data=table.tobytes(),
-                       is_dense=True)
+                       fields=list(_float_fields(names)), is_bigendian=False,
+                       point_step=8 * len(names), row_step=8 * len(names) * table.shape[0],
+                       data=array("B", table.tobytes()), is_dense=True)
+
+
+@functools.lru_cache(maxsize=16)
+def _float_fields(names: tuple[str, ...]) -> tuple[PointField, ...]:
+    """The PointFields of float_cloud's columns, built once per layout (a publisher sends one layout)."""
+    return tuple(PointField(name=n, offset=8 * i, datatype=PointField.FLOAT64, count=1) for i, n in enumerate(names))
 
 
 def float_cloud_columns(msg: PointCloud2) -> dict[str, np.ndarray]:
     """The named float64 columns of a float_cloud message."""
-    if any(f.datatype != PointField.FLOAT64 for f in msg.fields) or msg.is_bigendian:
-        raise ValueError("float_cloud_columns reads little-endian float64 fields only")
-    table = np.frombuffer(bytes(msg.data), dtype="<f8").reshape(msg.width * msg.height, msg.point_step // 8)
-    return {f.name: table[:, f.offset // 8].copy() for f in msg.fields}
+    table = float_cloud_table(msg)
+    return {f.name: table[:, i].copy() for i, f in enumerate(msg.fields)}
+
+
+def float_cloud_table(msg: PointCloud2) -> np.ndarray:
+    """The points of a float_cloud message as a read-only table (n_points, n_fields), columns in field order.
+
+    Raises:
+        ValueError: not float_cloud's layout (little-endian float64 fields packed in order, data of the size).
+    """
+    n = len(msg.fields)
+    if msg.is_bigendian or any(f.datatype != PointField.FLOAT64 or f.count != 1 or f.offset != 8 * i
+                               for i, f in enumerate(msg.fields)):
+        raise ValueError("float_cloud_table reads little-endian float64 fields packed in order only")
+    points = msg.width * msg.height
+    if msg.point_step != 8 * n or len(msg.data) != points * msg.point_step:
+        raise ValueError(f"{len(msg.data)} data bytes for {points} points of {n} float64 fields")
+    return np.frombuffer(msg.data, dtype="<f8").reshape(points, n)

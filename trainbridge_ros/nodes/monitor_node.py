@@ -159,6 +159,8 @@ class MonitorNode(Participant):
 
     @staticmethod
     def _is_pace(data: bytes) -> bool:
+        if PACE_STATUS.encode() not in data:  # every other array is told apart without deserializing it
+            return False
         try:
             status = deserialize_message(data, DiagnosticArray).status
         except Exception:  # an unreadable array is recorded like any other message
