@@ -56,7 +56,34 @@ def test_two_namespaced_twins_in_parallel_equal_their_solo_runs(tmp_path, mode, 
         assert code == 0, err[-3000:]
         s = summary_of(only_bag(tmp_path / name))
         assert numbers(s) == solo[name], name
-        assert f"/{name}/bridge/deflection" in read_bag(only_bag(tmp_path / name))  # full names in the bag
+        msgs = read_bag(only_bag(tmp_path / name))
+        assert f"/{name}/bridge/deflection" in msgs  # full names in the bag
+        # /diagnostics is global: each bag holds its own monitor's statuses only, named by its namespace
+        monitor = "watch" if name == "twin_b" else "monitor_node"
+        names = {st.name for _, m in msgs["/diagnostics"] for st in m.status}
+        assert names and all(n.startswith(f"{name}/{monitor}: ") for n in names), names
+    assert wait_no_processes() == []
+
+
+@pytest.mark.parametrize("mode", ["one_process", "multi_process"])
+def test_a_clock_remapped_into_each_namespace_keeps_each_twins_sim_time_apart(tmp_path, mode, solo):
+    """Without the remap both twins publish /clock and each bag records both clocks interleaved; with
+    `-r /clock:=/<ns>/clock` (passed on to the children) each bag holds its own clock only, monotonic, ending
+    at its own sim time, and the numbers are still the solo ones."""
+    procs = {name: start_sim(tmp_path / name, *SHORT, f"train.speed_kmh:={speed}", f"sim.mode:={mode}",
+                             ros_args=(*remaps(name, renamed=False), "-r", f"/clock:=/{name}/clock"))
+             for name, speed in SPEEDS.items()}
+    for name, proc in procs.items():
+        code, out, err = finish(proc)
+        assert code == 0, err[-3000:]
+        bag = only_bag(tmp_path / name)
+        s = summary_of(bag)
+        assert numbers(s) == solo[name], name
+        topics = read_bag(bag)
+        assert "/clock" not in topics and not any(t.endswith("/clock") and t != f"/{name}/clock" for t in topics)
+        ticks = [m.clock.sec + 1e-9 * m.clock.nanosec for _, m in topics[f"/{name}/clock"]]
+        assert len(ticks) > 10 and all(b > a for a, b in zip(ticks[:-1], ticks[1:], strict=True))
+        assert ticks[-1] == pytest.approx(s["sim_time_s"], abs=1e-9)
     assert wait_no_processes() == []
 
 

@@ -56,7 +56,7 @@ FACTOR_NAMES = ["impact_factor", "dynamic_factor", "unloading_rate", "max_deflec
                 "max_wheel_load_n", "min_wheel_load_n"]
 # what a coupling step needs before its acknowledgement
 STEP_TOPICS = {topics.CONTACT, topics.DEFLECTION_PEAK, topics.DECK_ACCELERATION}
-PACE_STATUS = "monitor_node: real-time pace"
+PACE_TASK = "real-time pace"
 RELEASE_LAG_STEPS = 2  # a message of step N can still arrive while step N + 1 runs; hold the bag that long
 
 
@@ -90,14 +90,17 @@ class MonitorNode(Participant):
         self.count = 0
         self.wall_start: float | None = None
         self.last_ns = 0
+        # statuses named after this node's fully qualified name ("twin_a/monitor_node: ..."), so twins in two
+        # namespaces publish distinct statuses on the global /diagnostics; "monitor_node: ..." without one
+        self.status_prefix = f"{self.get_fully_qualified_name().lstrip('/')}: "
         self.updater = Updater(sc["scenario.name"])
         for name, fn in (("wheel unloading (RISSB)", self.unloading_status),
                          ("deck acceleration (EN 1990 A2.4.4.2.1)", self.deck_acceleration_status),
                          ("impact factor", self.impact_status), ("recording", self.recording_status)):
-            self.updater.add(FunctionDiagnosticTask(f"monitor_node: {name}", fn))
+            self.updater.add(FunctionDiagnosticTask(self.status_prefix + name, fn))
         # wall-clock pace in an array of its own, which the bag leaves out: the bag stays reproducible
         self.pace = Updater(sc["scenario.name"])
-        self.pace.add(FunctionDiagnosticTask(PACE_STATUS, self.pace_status))
+        self.pace.add(FunctionDiagnosticTask(self.status_prefix + PACE_TASK, self.pace_status))
         self.factors_pub = self.create_publisher(JointState, topics.FACTORS, topics.OUTPUT)
         self.deck_acceleration_pub = self.create_publisher(JointState, topics.MONITOR_DECK_ACCELERATION,
                                                            topics.OUTPUT)
@@ -118,7 +121,7 @@ class MonitorNode(Participant):
     def on_raw(self, topic: str, data: bytes) -> None:
         """Queue the message for the bag if it belongs to this run (protocol: run id; deck data: one per step,
         in order), and feed the metrics: wheel loads from every sub-step, the deck's sub-step peaks."""
-        if self.failure or (topic == topics.DIAGNOSTICS and self._is_pace(data)):
+        if self.failure or (topic == topics.DIAGNOSTICS and not self._records_diagnostics(data)):
             return
         name = self.full(topic)
         if topic == topics.CONTACT:
@@ -157,13 +160,16 @@ class MonitorNode(Participant):
         else:
             self.bag.add(name, data)
 
-    @staticmethod
-    def _is_pace(data: bytes) -> bool:
+    def _records_diagnostics(self, data: bytes) -> bool:
+        """Only this monitor's own arrays go into the bag: /diagnostics is global, so another twin's verdicts
+        (same names but for its namespace) would otherwise land in this run's record; the wall-clock pace is
+        left out too, so that the bag stays reproducible."""
         try:
             status = deserialize_message(data, DiagnosticArray).status
-        except Exception:  # an unreadable array is recorded like any other message
+        except Exception:  # not an array this node published
             return False
-        return len(status) == 1 and status[0].name == PACE_STATUS
+        pace = self.status_prefix + PACE_TASK
+        return bool(status) and all(s.name.startswith(self.status_prefix) and s.name != pace for s in status)
 
     def _arrived(self, ns: int, topic: str) -> None:
         got = self.seen.setdefault(ns, set())
