@@ -23,6 +23,8 @@ ARGUMENTS = {  # name: (default, description)
     "mode": ("one_process", "one_process or multi_process"),
     "bag_dir": ("", "folder for the run's bag; empty: the scenario's monitor.bag_dir"),
     "real_time_factor": ("", "pace: 1.0 = wall clock, 0 = as fast as possible; empty: the scenario's"),
+    "clock_topic": ("/clock", "the sim clock's topic, e.g. /twin_a/clock so two twins on one domain keep "
+                    "their sim times apart (give a tool following the twin the same remap)"),
 }
 PARAMETERS = {  # launch argument -> node parameter it sets (when not empty)
     "scenario_file": "scenario_file",
@@ -52,10 +54,11 @@ def nodes(context) -> list:
                 raise ValueError(f"twin.launch.py: {name}:={arg[name]!r}: a number") from None
     params = ([arg["params_file"]] if arg["params_file"] else []) + [overrides]
     sim_params = [*params, {"sim.mode": SIM_MODE[arg["mode"]]}]
+    clock = [("/clock", arg["clock_topic"])] if arg["clock_topic"] != "/clock" else []
     actions = [Node(package=PACKAGE, executable=SIM, namespace=arg["namespace"], parameters=sim_params,
-                    output="screen", on_exit=stop_on_failure)]
+                    remappings=clock, output="screen", on_exit=stop_on_failure)]
     if arg["mode"] == "multi_process":
-        actions += [Node(package=PACKAGE, executable=exe, namespace=arg["namespace"],
+        actions += [Node(package=PACKAGE, executable=exe, namespace=arg["namespace"], remappings=clock,
                          parameters=[*params, {"sim.mode": "external"}], output="screen") for exe in PARTICIPANTS]
     return actions
 
