@@ -32,7 +32,7 @@ setup(
             "trainbridge = trainbridge_ros.tools.cli:main",
             "sweep = trainbridge_ros.tools.cli:sweep",  # deprecated names: one release, then removed
             "report = trainbridge_ros.tools.cli:report",
-            "study = trainbridge_ros.tools.study:main",
+            "study = trainbridge_ros.tools.cli:study",
             "sim_node = trainbridge_ros.nodes.sim_node:main",
             "bridge_node = trainbridge_ros.nodes.bridge_node:main",
             "vehicle_node = trainbridge_ros.nodes.vehicle_node:main",

@@ -26,7 +26,8 @@ VERBS: dict[str, tuple[str, str]] = {
     "identify": ("trainbridge_ros.tools.identify:main", "B-WIM of a measured passage: speed, axle and car loads"),
     "calibrate": ("trainbridge_ros.tools.calibrate:main", "fit scenario keys to a measured passage: calibrated params"),
 }
-DEPRECATED_NAMES = {"sweep": "sweep", "report": "report", "compare": "compare", "import_strain": "import-strain"}
+DEPRECATED_NAMES = {"sweep": "sweep", "report": "report", "compare": "compare", "import_strain": "import-strain",
+                    "study": "study"}
 
 
 def usage() -> str:
@@ -85,6 +86,7 @@ sweep = deprecated("sweep")
 report = deprecated("report")
 compare = deprecated("compare")
 import_strain = deprecated("import_strain")
+study = deprecated("study")
 
 if __name__ == "__main__":
     sys.exit(main())
