@@ -146,6 +146,26 @@ def test_standard_rclpy_parameters_are_accepted(ros, scenario, system):
 
 
 
+@pytest.mark.ros_args("-p", "train.n_cars:=1", "-p", "en1991.track_form:=ballasted", "-p",
+                      "track.interior_flexibility:=true")
+def test_an_optional_key_the_scenario_leaves_out_can_be_given_with_dash_p(ros):
+    """`-p en1991.track_form:=ballasted` stopped the node with "not a parameter of this node": the shipped
+    scenario leaves the key out, so it was never declared."""
+    node = StrainGaugeNode()
+    try:
+        assert node.scenario["en1991.track_form"] == "ballasted" and node.scenario["track.interior_flexibility"]
+        assert node.get_parameter("en1991.track_form").value == "ballasted"  # declared: `ros2 param get` works
+        assert not node.has_parameter("en1991.comfort_level")  # an optional key not given stays undeclared
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.ros_args("-p", "en1991.deck_acceleration_limit_ms2:=3")
+def test_an_optional_key_given_with_the_wrong_type_names_the_key_and_the_type(ros):
+    with pytest.raises(ConfigError, match=r"en1991\.deck_acceleration_limit_ms2 = 3: .*double"):
+        StrainGaugeNode()
+
+
 def ready(run_id: int, role: m.Role, node: str, scenario) -> object:
     from trainbridge_ros.nodes.params import as_json
 

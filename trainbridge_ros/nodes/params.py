@@ -70,13 +70,18 @@ def declare_scenario(node: Node, given: Scenario | None = None) -> Scenario:
     values: dict[str, Any] = {}
     for key, p in SCHEMA.items():
         default = base.get(key)
-        if default is None:
-            continue
+        wrong_type = ConfigError(key, _override(node, key), f"{p.describe()}, of ROS type {TYPE_HINT[p.kind]}",
+                                 "ROS parameter")
+        if default is None:  # an optional key the scenario leaves out: a parameter only if it is given
+            if key not in overrides:
+                continue
+            if overrides[key].type_.value != KIND_TYPE[p.kind]:  # rclpy would take the given type as the type
+                raise wrong_type
+            default = overrides[key].value
         try:
             values[key] = node.declare_parameter(key, default, descriptor(key, p)).value
         except InvalidParameterTypeException as exc:
-            raise ConfigError(key, _override(node, key), f"{p.describe()}, of ROS type {TYPE_HINT[p.kind]}",
-                              "ROS parameter") from exc
+            raise wrong_type from exc
         except InvalidParameterValueException as exc:
             raise ConfigError(key, _override(node, key), p.describe(), "ROS parameter") from exc
     for key in overrides:
