@@ -13,7 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
-from fixtures.runner_workers import COLUMNS, square, toy_cases
+from fixtures.runner_workers import COLUMNS, slow_steps, square, toy_cases
 
 from trainbridge_ros import api
 from trainbridge_ros.runner import (
@@ -106,6 +106,42 @@ def test_local_pool_isolates_a_dying_worker_and_pins_blas(tmp_path):
     assert all(r["blas_threads"] == 1 for r in outcome.rows)
     assert all(r["pid"] != os.getpid() for r in outcome.rows)
     assert {k: os.environ.get(k) for k in BLAS_THREAD_VARS} == before  # the parent's environment is restored
+
+
+class FractionLine:
+    """A progress line that takes fractions (as tools/progress.Progress does): records what it is given."""
+
+    takes_fractions = True
+
+    def __init__(self) -> None:
+        self.seen: list[tuple[float, int]] = []
+
+    def __call__(self, done: float, total: int) -> None:
+        self.seen.append((done, total))
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_progress_moves_during_long_cases_and_only_grows(tmp_path, workers):
+    """A sweep of one long case printed nothing until it finished: the running cases' fractions now show."""
+    line = FractionLine()
+    # in worker processes a case that kills its worker after reporting half-way (the inline pool would die too)
+    xs = [5, 6, 4] if workers > 1 else [5, 6]
+    with (LocalPool(workers) if workers > 1 else InlinePool()) as pool:
+        outcome = run_cases(toy_cases(xs, die=True), slow_steps, open_store(tmp_path), pool, progress=line)
+    done = [d for d, _ in line.seen]
+    assert [r["x"] for r in outcome.rows] == [5, 6] and len(outcome.failed) == len(xs) - 2
+    assert any(0 < d < 1 for d in done), done  # before the first case finished
+    assert all(b >= a for a, b in zip(done[:-1], done[1:], strict=True)), done  # never backwards
+    assert done[-1] == len(xs) and {t for _, t in line.seen} == {len(xs)}
+
+
+def test_a_plain_progress_callback_gets_whole_counts_only(tmp_path):
+    """api callers' callbacks keep their (int, int) contract."""
+    seen = []
+    with LocalPool(2) as pool:
+        run_cases(toy_cases([5, 6]), slow_steps, open_store(tmp_path), pool,
+                  progress=lambda done, total: seen.append((done, total)))
+    assert sorted(seen) == [(1, 2), (2, 2)] and all(isinstance(d, int) for d, _ in seen)
 
 
 def wait_gone(pids: set[int], timeout_s: float = 10.0) -> set[int]:

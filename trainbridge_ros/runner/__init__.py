@@ -25,6 +25,8 @@ How a tool uses it::
   dropped on reopen) and keeps `running / incomplete / complete` in its state file. With `resume=True`
   the cases already stored with a result are skipped; a store of a different fingerprint is refused
   (StoreError).
+- A worker that takes a `progress` keyword (as `scenario_metrics` does) reports its case's fraction done, so a
+  progress line with `takes_fractions` moves during long cases (`case_progress.py`); others get whole counts.
 - A case that raises, returns NaN/inf or lacks a result column is stored as failed and the others go on;
   a worker process that dies is replaced and its suspects rerun alone.
 - **Pools**: `open_pool(workers)` is a spawn process pool with one BLAS thread per worker, dying with

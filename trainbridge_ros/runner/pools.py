@@ -27,7 +27,9 @@ STOP_GRACE_S = 2.0  # a terminated worker gets this long before it is killed
 
 
 class Pool(Protocol):
-    """What the runner needs from wherever the cases run."""
+    """What the runner needs from wherever the cases run. A pool may also name a `progress_channel`:
+    "call" (cases run in this process) or "files" (local worker processes); without one, progress moves per
+    finished case only."""
 
     slots: int
 
@@ -65,6 +67,7 @@ class InlinePool(_Context):
     """
 
     slots = 1
+    progress_channel = "call"  # a case's progress reporter may call the progress line directly
 
     def submit(self, fn: Callable[[Any], Any], case: Any) -> Future:
         fut: Future = Future()
@@ -127,6 +130,8 @@ class LocalPool(_Context):
     threads would oversubscribe the cores. Use as a context manager: the environment stays pinned while
     the pool can start workers (a spawn pool starts them as cases are submitted).
     """
+
+    progress_channel = "files"  # workers report a case's progress in files (runner/case_progress.py)
 
     def __init__(self, workers: int, warm_up: Callable[[], None] | None = None) -> None:
         if workers < 1:

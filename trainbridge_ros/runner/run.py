@@ -10,15 +10,18 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Future, wait
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 from .case import Case
+from .case_progress import ProgressFolder, report_to, takes_progress
 from .errors import WorkerDiedError
 from .pools import Pool
 from .store import COMPLETE, INCOMPLETE, RUNNING, STATUS_FAILED, STATUS_OK, CaseStore, check_finite
 
 Worker = Callable[[Case], Mapping[str, Any]]
-Progress = Callable[[int, int], None]
+Progress = Callable[[float, int], None]  # (cases finished [+ running fractions if it takes_fractions], to run)
+POLL_S = 1.0  # how often the progress line looks at the running cases' reports
 
 
 class Terminated(KeyboardInterrupt):
@@ -70,7 +73,8 @@ def run_cases(cases: Sequence[Case], worker: Worker, store: CaseStore, pool: Poo
         worker: a module-level function (picklable) mapping a case to a flat dict of results.
         store: opened with `store.open(...)`; rows of cases already done there are kept.
         pool: from `open_pool`, or any `Pool`.
-        progress: called with (finished, to run) after each case of this session.
+        progress: called with (finished, to run) after each case of this session, and in between with the
+            running cases' fractions added when the worker takes a `progress` argument (case_progress.py).
     """
     by_id = {c.id: c for c in cases}
     if len(by_id) != len(cases):
@@ -103,6 +107,25 @@ def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, p
     queue, suspects = deque(todo), deque()
     in_flight: dict[Future, tuple[Case, bool, float]] = {}
     finished = 0
+    # fractions only for a progress line that takes them (api callers' callbacks get whole counts)
+    fractional = getattr(progress, "takes_fractions", False) and takes_progress(worker)
+    channel = getattr(pool, "progress_channel", "none") if fractional else "none"
+    folder = ProgressFolder() if channel == "files" else None
+
+    def report() -> None:
+        """Finished cases plus what the running ones report: it only grows (a file lags its case)."""
+        if folder is None:
+            progress(finished, len(todo))
+        else:
+            progress(finished + folder.fraction(c.id for c, _, _ in in_flight.values()), len(todo))
+
+    def task(case: Case) -> Callable[[Case], Mapping[str, Any]]:
+        """The worker, reporting its case's fraction done through the pool's channel."""
+        if folder is not None:
+            return partial(report_to, worker, folder.reporter(case.id))
+        if channel == "call":  # runs in this process, inside submit
+            return partial(report_to, worker, lambda fraction: progress(finished + fraction, len(todo)))
+        return worker
 
     def record(case: Case, started: float, result: Mapping[str, Any] | None, error: str | None) -> None:
         nonlocal finished
@@ -116,8 +139,10 @@ def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, p
             row.update({"status": STATUS_FAILED, "error": error})
         store.add(row)
         finished += 1
+        if folder is not None:
+            folder.forget(case.id)
         if progress:
-            progress(finished, len(todo))
+            report()
 
     def settle(fut: Future) -> bool:
         """Record a finished case, or hold it as a suspect when its pool broke (then True)."""
@@ -141,21 +166,27 @@ def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, p
             alone = bool(suspects)
             case = (suspects if alone else queue).popleft()
             try:
-                in_flight[pool.submit(worker, case)] = (case, alone, time.monotonic())
+                in_flight[pool.submit(task(case), case)] = (case, alone, time.monotonic())
             except BrokenExecutor:  # a worker died since the last look: the case never started
                 (suspects if alone else queue).appendleft(case)
                 return False
         return True
 
-    while queue or suspects or in_flight:
-        broken = not fill()
-        if not broken:
-            ready, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-            broken = any([settle(fut) for fut in ready])  # a list: settle every finished future
-        if broken:
-            for fut in wait(list(in_flight)).done:  # the rest of a broken pool fails at once
-                settle(fut)
-            pool.recover()
+    try:
+        while queue or suspects or in_flight:
+            broken = not fill()
+            if not broken:
+                ready, _ = wait(list(in_flight), timeout=POLL_S if folder else None, return_when=FIRST_COMPLETED)
+                if not ready and folder is not None:
+                    report()
+                broken = any([settle(fut) for fut in ready])  # a list: settle every finished future
+            if broken:
+                for fut in wait(list(in_flight)).done:  # the rest of a broken pool fails at once
+                    settle(fut)
+                pool.recover()
+    finally:
+        if folder is not None:
+            folder.close()
 
 
 def _result_error(result: Mapping[str, Any], columns: Sequence[str]) -> str | None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from ..model.history import NO_HISTORY
@@ -18,12 +19,13 @@ METRIC_COLUMNS = ["impact_factor", "dynamic_factor", "unloading_rate", "max_defl
                   "max_deck_accel_ms2", "max_body_accel_ms2", "rissb_verdict"]
 
 
-def scenario_metrics(case: Case) -> dict[str, Any]:
-    """The headline metrics of one pass of the case's scenario (model/solver.py `finish`)."""
+def scenario_metrics(case: Case, progress: Callable[[float], None] | None = None) -> dict[str, Any]:
+    """The headline metrics of one pass of the case's scenario (model/solver.py `finish`); progress gets the
+    fraction done after each chunk of steps."""
     sc = case.scenario()
     system = build_system(sc)
     check_pass_counts(system)
-    result = run_system(system, history=NO_HISTORY)  # only the metrics leave: every row checked, none kept
+    result = run_system(system, progress, history=NO_HISTORY)  # only the metrics leave: every row checked, none kept
     check_result(sc, result_arrays(result), result.metrics)
     return dict(result.metrics)
 

@@ -21,23 +21,32 @@ def clock(seconds: float) -> str:
 
 
 class Progress:
-    """Prints `label [#####.....] done/total  elapsed, ETA` in place; one line per 10 % when not a terminal."""
+    """Prints `label [#####.....] done/total  elapsed, ETA` in place; one line per 10 % when not a terminal.
+
+    A fractional `done` (the runner adds the running cases' fractions) shows as `42 % of total`.
+    """
+
+    takes_fractions = True  # the runner may call it between finished cases (runner/run.py)
 
     def __init__(self, label: str, total: int, width: int = 30) -> None:
         self.label, self.total, self.width = label, total, width
         self.start = time.monotonic()
         self.tty = sys.stderr.isatty()
         self.last_pct = -1
+        self.last_done = -1.0
 
-    def __call__(self, done: int, total: int | None = None) -> None:
+    def __call__(self, done: float, total: int | None = None) -> None:
+        """done: items finished, plus the fractions of those under way (the runner's long cases)."""
         total = total or self.total
         pct = int(100 * done / total)
-        if not self.tty and pct // 10 == self.last_pct // 10 and done < total:
+        if (not self.tty and pct // 10 == self.last_pct // 10 and done < total) or done == self.last_done:
             return
+        self.last_done = done
         self.last_pct = pct
         filled = int(self.width * done / total)
         elapsed = time.monotonic() - self.start
         eta = f", ETA {clock(elapsed / done * (total - done))}" if 0 < done < total else ""
-        line = f"{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} {clock(elapsed)}{eta}"
+        count = f"{done:.0f}/{total}" if done == int(done) else f"{100 * done / total:.0f} % of {total}"
+        line = f"{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {count} {clock(elapsed)}{eta}"
         sys.stderr.write(("\r\x1b[K" if self.tty else "") + line + ("" if self.tty and done < total else "\n"))
         sys.stderr.flush()
