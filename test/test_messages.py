@@ -110,3 +110,20 @@ def test_malformed_ready_is_refused(data, fragment):
 def test_summary_needs_a_run_id():
     with pytest.raises(m.ProtocolError, match="integer run_id"):
         m.summary_of(String(data='{"impact_factor": 1.0}'), T)
+
+
+def test_float_cloud_table_refuses_other_layouts():
+    names = ["t_s", "deck_00", "deck_01"]
+    d = m.DeckAcceleration(ns=8_000_000, t=np.array([0.0079, 0.008]), acceleration=np.array([[1.0, 2.0], [3.0, 4.0]]))
+    msg = over_the_wire(m.deck_acceleration_msg(names[1:], d))
+    np.testing.assert_array_equal(m.float_cloud_table(msg), [[0.0079, 1.0, 2.0], [0.008, 3.0, 4.0]])
+    shuffled = over_the_wire(m.deck_acceleration_msg(names[1:], d))
+    shuffled.fields[1].offset, shuffled.fields[2].offset = 16, 8
+    with pytest.raises(ValueError, match="packed in order"):
+        m.float_cloud_table(shuffled)
+    with pytest.raises(m.ProtocolError, match="packed in order"):
+        m.deck_acceleration_of(shuffled, T, 2)
+    short = over_the_wire(m.deck_acceleration_msg(names[1:], d))
+    short.data = short.data[:-8]
+    with pytest.raises(m.ProtocolError, match="40 data bytes for 2 points of 3 float64 fields"):
+        m.deck_acceleration_of(short, T, 2)

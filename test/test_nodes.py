@@ -14,8 +14,11 @@ from trainbridge_ros.model.partition import VehiclePartition
 from trainbridge_ros.model.solver import CoupledStepper, allocate
 from trainbridge_ros.model.system import build_system
 from trainbridge_ros.nodes import messages as m
+from trainbridge_ros.nodes import topics
 from trainbridge_ros.nodes.bridge_node import BridgeNode
+from trainbridge_ros.nodes.intra_process import IntraProcess
 from trainbridge_ros.nodes.participant import step_end_stamps
+from trainbridge_ros.nodes.runtime import log_info
 from trainbridge_ros.nodes.strain_gauge_node import StrainGaugeNode
 from trainbridge_ros.nodes.vehicle_node import VehicleNode
 
@@ -123,6 +126,31 @@ def test_bridge_node_answers_the_free_response_with_forces_and_the_deck(ros, sce
         node.destroy_node()
 
 
+def test_nodes_of_one_process_exchange_a_coupling_step_by_call_and_still_publish_it(ros, scenario, system):
+    acks: list[m.Ack] = []
+    intra = IntraProcess(acks.append)
+    nodes = [cls(scenario, system, RUN, intra=intra) for cls in (VehicleNode, BridgeNode, StrainGaugeNode)]
+    vehicle, bridge, gauges = nodes
+    try:
+        published = {name: record(getattr(node, name)) for node, name in ((vehicle, "interface_pub"),
+                     (bridge, "contact_pub"), (bridge, "deflection_pub"), (gauges, "strain_pub"))}
+        step_topic = vehicle.full(topics.STEP)
+        k = scenario["coupling.substeps"]
+        assert intra.subscribers(step_topic) == 1 and intra.subscribers(bridge.contact_pub.topic_name) == 1
+        assert bridge.count_subscribers(bridge.full(topics.INTERFACE)) == 0  # no DDS subscription beside the call
+        intra.publish(step_topic, m.step_msg(m.Step(RUN, 0, k, 4_000_000)))
+        assert intra.run_pending() and not intra.pending
+        # the chain ran in publication order: order -> free response -> forces and deck -> train and gauges
+        assert [(a.role, a.ns) for a in acks] == [(m.Role.BRIDGE, 4_000_000), (m.Role.VEHICLE, 4_000_000),
+                                                  (m.Role.STRAIN_GAUGE, 4_000_000)]
+        assert all(len(sent) == 1 for sent in published.values())  # every message still went out on DDS
+        assert vehicle.part.step == bridge.part.step == k and vehicle.pending is None
+        assert not intra.run_pending()
+    finally:
+        for node in nodes:
+            node.destroy_node()
+
+
 @pytest.mark.ros_args("-p", "strain_gauge_node:train.speed_kmh:=200.0")
 def test_node_scoped_parameter_that_contradicts_sim_nodes_scenario_stops_the_node(ros, scenario, system):
     with pytest.raises(ConfigError, match=r"train\.speed_kmh: sim_node 310\.0, /strain_gauge_node 200\.0"):
@@ -210,3 +238,13 @@ def test_pace_holds_sim_time_to_wall_time():
     assert paced.due(2.0) == pytest.approx(paced.t0 + 4.0)
     assert free.due(2.0) == free.t0
     assert "(requested 0.5)" in paced.describe(1.0) and "(requested as fast as possible)" in free.describe(1.0)
+
+
+def test_log_info_logs_with_the_callers_name(ros, capfd):
+    node = rclpy.create_node("log_probe")
+    try:
+        log_info(node.get_logger(), "50 %  t = 0.380 s")
+    finally:
+        node.destroy_node()
+    err = capfd.readouterr().err
+    assert "[INFO]" in err and "[log_probe]: 50 %  t = 0.380 s" in err, err

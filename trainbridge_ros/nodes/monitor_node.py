@@ -164,8 +164,6 @@ class MonitorNode(Participant):
         """Only this monitor's own arrays go into the bag: /diagnostics is global, so another twin's verdicts
         (same names but for its namespace) would otherwise land in this run's record; the wall-clock pace is
         left out too, so that the bag stays reproducible."""
-        if self.status_prefix.encode() not in data:  # another node's array, told apart without deserializing it
-            return False
         try:
             status = deserialize_message(data, DiagnosticArray).status
         except Exception:  # not an array this node published
