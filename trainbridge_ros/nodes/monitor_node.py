@@ -18,13 +18,12 @@ from ..model.deck_acceleration import TRACK_FORM_KEY, DeckAccelerationCheck
 from ..model.metrics import RunningMetrics
 from ..model.static import static_reference
 from . import topics
-from .bag_recorder import BagRecorder, offered_qos
+from .bag_recorder import BagRecorder, header_stamp_ns, offered_qos
 from .diagnostics import ERROR, OK, WARN, FunctionDiagnosticTask, Updater, summarize
 from .messages import (
     Role,
     coupling_of,
     deck_acceleration_of,
-    deflection_of,
     deflection_peak_of,
     end_of,
     header,
@@ -148,8 +147,8 @@ class MonitorNode(Participant):
             self.deck_acceleration.add(acc.t, acc.acceleration)
             self._arrived(acc.ns, topic)
         elif topic == topics.DEFLECTION:
-            d = self.decode(deflection_of, deserialize_message(data, JointState), topic, self.n_deck)
-            self.expect_stamp(topic, d.ns)
+            # only its stamp: strain_gauge_node decodes and checks the same message, and stops the run on a bad one
+            self.expect_stamp(topic, header_stamp_ns(data))
             self.bag.add(name, data)
         elif topic in RUN_TAGGED:
             msg = deserialize_message(data, JointState)
