@@ -9,7 +9,9 @@ time, unlike wall time, does not count the time other processes hold the core):
   static reference <= 10 % of the run;
 - the paper case (single span, 310 km/h, dt = 1e-4 s, the shipped mesh): real-time factor, target >= 40;
   and the routes measured against it, each with every reported factor's change (allowed: 0.3 %): dt = 2e-4 s,
-  and coarser rail meshes with the element-interior flexibility (track.interior_flexibility);
+  coarser rail meshes with the element-interior flexibility (track.interior_flexibility), and coarse steps
+  while the wheel loads stay near static (solver.coarse_step_factor; benchmarks/bench_paper_routes.py
+  measures where the time-step error comes from);
 - peak memory (RSS) of a whole 50-car pass with its history decimated, target <= 500 MB;
 - the 39-speed sweep 20:400:10 on all cores, target <= 60 s; baseline: the same sweep on one process.
 """
@@ -42,6 +44,10 @@ PAPER_ROUTES = (
      {"track.rail_elements_per_segment": 1, "track.interior_flexibility": True}),
     ("3 rail elements per bay + interior flexibility",
      {"track.rail_elements_per_segment": 3, "track.interior_flexibility": True}),
+    ("steps of 4 dt while every wheel load is within 30 % of static",
+     {"solver.coarse_step_factor": 4, "solver.coarse_step_load_band": 0.3, "solver.record_every": 4}),
+    ("steps of 4 dt while every wheel load is within 50 % of static",
+     {"solver.coarse_step_factor": 4, "solver.coarse_step_load_band": 0.5, "solver.record_every": 4}),
 )
 # the scaling table and the 50-car memory run use the baseline commit's rail mesh (1 element per bay, as in
 # issue 11's figures), so the ratio compares cores, not meshes; paper_case() runs the shipped mesh (4 per bay)
@@ -151,12 +157,12 @@ def paper_case() -> None:
     for label, overrides in PAPER_ROUTES:
         sc = api.load("single_span", overrides)
         system = build_system(sc)
-        cpu = []
+        cpu, every = [], sc["solver.record_every"]
         for _ in range(REPEATS):
             stepper = CoupledStepper(system)
-            out = allocate(system, system.n_steps)
+            out = allocate(system, system.n_steps // every)
             t0 = time.process_time()
-            stepper.advance(system.n_steps, out, 0, 1)
+            stepper.advance(system.n_steps, out, 0, every)
             cpu.append(time.process_time() - t0)
         rtf = system.n_steps * system.dt / statistics.median(cpu)
         m = api.run(sc).metrics

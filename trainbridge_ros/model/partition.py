@@ -27,6 +27,7 @@ from .operators import StructureOps, VehicleOps, wheel_set
 from .solver import NEWTON_TOL, contact_failure
 from .static import initial_state
 from .system import System
+from .variable_step import require_single_rate
 
 # --- compiled drivers (built from core's structure, vehicle and contact steps, in run_steps' order) -------
 
@@ -201,6 +202,7 @@ class BridgePartition:
     copy of the train's operators for its response to the force increments."""
 
     def __init__(self, system: System, substeps: int) -> None:
+        require_single_rate(system.scenario, "the ROS graph")
         self.system = system
         self.ops = StructureOps(system.structure, system.scheme)
         vehicle = VehicleOps(system.vehicle, system.scheme)

@@ -187,6 +187,11 @@ def _cross_checks(v: dict[str, Any], source: str) -> None:
     if v.get("solver.history") == "stream" and not v.get("solver.history_path"):
         raise ConfigError("solver.history_path", v.get("solver.history_path"),
                           "a folder for the streamed time history (required with solver.history = stream)", source)
+    coarse = v.get("solver.coarse_step_factor", 1)
+    if v["solver.record_every"] % coarse:
+        raise ConfigError("solver.record_every", v["solver.record_every"],
+                          f"a whole multiple of solver.coarse_step_factor = {coarse} (rows are kept on the coarse "
+                          "steps' grid)", source)
     if v["train.vehicle"] == "consist":
         for key in ("train.consist", "train.axle_load_model"):
             if key not in v:

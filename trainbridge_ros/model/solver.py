@@ -14,6 +14,7 @@ from .operators import StructureOps, VehicleOps, wheel_set
 from .result import RunResult
 from .static import initial_state, static_reference
 from .system import System
+from .variable_step import CoarseSteps, coarse_step_factor
 
 __all__ = ["RunResult", "CoupledStepper", "allocate", "run", "finish", "contact_failure", "CHUNK_STEPS",
            "NEWTON_TOL"]
@@ -33,6 +34,9 @@ class CoupledStepper:
         self.tol = NEWTON_TOL * float(np.max(system.vehicle.static_loads))
         self.wheels = wheel_set(system, self.structure_ops, self.vehicle_ops, self.tol)
         self.kernel_ops = (self.structure_ops.operators, self.vehicle_ops.operators(self.wheels.band))
+        # solver.coarse_step_factor > 1: steps of k dt while every wheel load stays near static (variable_step.py)
+        self.coarse = (CoarseSteps(system, self.structure_ops, self.vehicle_ops, self.tol)
+                       if coarse_step_factor(system.scenario) > 1 else None)
         st, nw = system.structure, system.vehicle.n_wheels
         margin = system.scenario["metrics.wheel_window_margin_m"]
         n_deck, n_bodies = len(st.deck_nodes), len(system.vehicle.body_dofs)
@@ -48,8 +52,13 @@ class CoupledStepper:
         """Advance n_steps, recording into `out` from row rec; returns the next row."""
         record = core.Record(out["t"], out["deck"], out["deck_acc"], out["p"], out["rail"], out["body_acc"],
                              record_every)
-        new_rec = core.run_steps(self.step, n_steps, self.structure_ops.coeffs, *self.kernel_ops, self.wheels,
-                                 self.structure_state, self.vehicle_state, record, rec, self.extremes)
+        if self.coarse is None:
+            new_rec = core.run_steps(self.step, n_steps, self.structure_ops.coeffs, *self.kernel_ops, self.wheels,
+                                     self.structure_state, self.vehicle_state, record, rec, self.extremes)
+        else:
+            fine = (self.structure_ops.coeffs, *self.kernel_ops, self.wheels)
+            new_rec = self.coarse.advance(self.step, n_steps, fine, self.structure_state, self.vehicle_state, record,
+                                          rec, self.extremes)
         if new_rec < 0:
             raise contact_failure(-new_rec, self.system.dt)
         self.step += n_steps
