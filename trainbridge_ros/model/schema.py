@@ -146,9 +146,9 @@ SCHEMA: dict[str, Param] = {
                                        "4 with band 0.3 against 1 (bench_paper_routes): every factor within 0.01 % "
                                        "at 80 and 310 km/h, dynamic factor -0.08 % at 150 km/h",
                                        low=1, high=16, section="coarse_steps"),
-    "solver.coarse_step_load_band": Param("float", "optional, default 0.3: coarse steps while |wheel load / static "
-                                          "load - 1| < this, before and after the step", low=0.0, high=1.0,
-                                          low_open=True, section="coarse_steps"),
+    "solver.coarse_step_load_band": Param("float", "optional, default 0.3: coarse steps while every wheel load is "
+                                          "within this fraction of its static load, before and after the step",
+                                          low=0.0, high=1.0, low_open=True, section="coarse_steps"),
     "solver.history": Param("str", "time history kept in memory, or streamed to solver.history_path in chunks "
                             "(bounded memory, any run length); optional, default memory",
                             choices=("memory", "stream"), section="history"),

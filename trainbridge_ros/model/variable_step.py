@@ -106,11 +106,13 @@ def within_band(P: np.ndarray, static: np.ndarray, band: float) -> bool:
 def run_variable_steps(step0: int, n_steps: int, k: int, band: float, static: np.ndarray, c: core.Coefficients,
                        so: core.StructureOperators, vo: core.VehicleOperators, wheels: core.Wheels,
                        coarse: CoarseOperators, ss: core.StructureState, vs: core.VehicleState, rec: core.Record,
-                       coarse_rec: core.Record, row0: int, ex: core.Extremes, saved: Snapshot) -> int:
+                       coarse_rec: core.Record, row0: int, ex: core.Extremes, saved: Snapshot,
+                       counts: np.ndarray) -> int:
     """core.run_steps over n_steps steps of dt from step0, taking one step of k dt in place of k steps of dt
     wherever the loads stay in the band; returns the next record row (-step on a failed fine step).
 
-    coarse_rec holds the same arrays as rec with every = rec.every / k (its steps count in k dt).
+    coarse_rec holds the same arrays as rec with every = rec.every / k (its steps count in k dt); counts
+    (steps of dt, steps of k dt kept, steps of k dt undone) is added to.
     """
     end = step0 + n_steps
     step, row = step0, row0
@@ -122,13 +124,16 @@ def run_variable_steps(step0: int, n_steps: int, k: int, band: float, static: np
             if new_row >= 0 and within_band(vs.P, static, band):
                 row = new_row
                 step += k
+                counts[1] += 1
                 continue
+            counts[2] += 1
             copy_state(saved.structure, saved.vehicle, saved.extremes, ss, vs, ex)
         n = min(k - step % k, end - step)
         row = core.run_steps(step, n, c, so, vo, wheels, ss, vs, rec, row, ex)
         if row < 0:
             return row
         step += n
+        counts[0] += n
     return row
 
 
@@ -142,6 +147,7 @@ class CoarseSteps:
         self.static = np.ascontiguousarray(system.vehicle.static_loads, dtype=float)
         self.operators = coarse_operators(system, structure, vehicle, self.k, tol)
         self.saved: Snapshot | None = None
+        self.counts = np.zeros(3, dtype=np.int64)  # steps of dt, steps of k dt kept, steps of k dt undone
 
     def advance(self, step0: int, n_steps: int, fine: tuple, ss: core.StructureState, vs: core.VehicleState,
                 record: core.Record, row0: int, ex: core.Extremes) -> int:
@@ -153,4 +159,4 @@ class CoarseSteps:
             self.saved = snapshot(ss, vs, ex)
         coarse_record = record._replace(every=record.every // self.k)
         return run_variable_steps(step0, n_steps, self.k, self.band, self.static, *fine, self.operators, ss, vs,
-                                  record, coarse_record, row0, ex, self.saved)
+                                  record, coarse_record, row0, ex, self.saved, self.counts)

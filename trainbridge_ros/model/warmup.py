@@ -26,6 +26,9 @@ def compile_monolithic() -> None:
     """Compile (or load from the cache) the monolithic solver's kernels: what a pool of sweep workers runs."""
     system = _warm_system()
     CoupledStepper(system).advance(WARM_STEPS, allocate(system, WARM_STEPS), 0, 1)
+    coarse = dataclasses.replace(system, scenario=system.scenario.with_overrides(
+        {"solver.coarse_step_factor": 4, "solver.record_every": 4}))  # variable_step.py's driver
+    CoupledStepper(coarse).advance(WARM_STEPS, allocate(coarse, WARM_STEPS // 4), 0, 4)
 
 
 def compile_kernels() -> float:
