@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 from conftest import bare_beam
+from graph_helpers import run_sim, wait_no_processes
 from test_energy_convergence import UNDAMPED, total_energy
 from test_moving_force import EI, F1, L, P, fryba_midspan
 
@@ -132,3 +133,12 @@ def test_sweep_cli_exits_2_on_rows_off_the_coarse_grid(tmp_path):
     assert run.returncode == 2, run.stderr
     assert "solver.record_every" in run.stderr
     assert not (tmp_path / "out" / "sweep.csv").exists()
+
+
+@pytest.mark.graph
+def test_sim_node_exits_2_naming_the_key(tmp_path):
+    """sim_node -p solver.coarse_step_factor:=4: exit 2 with one line naming it, no traceback, nothing left running."""
+    code, _, err = run_sim(tmp_path / "bags", "solver.coarse_step_factor:=4", "solver.record_every:=4")
+    assert code == 2 and "solver.coarse_step_factor" in err and "monolithic solver only" in err, err[-2000:]
+    assert "Traceback" not in err and not list((tmp_path / "bags").glob("*"))  # no bag begun
+    assert wait_no_processes() == []

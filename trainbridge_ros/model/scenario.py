@@ -191,7 +191,7 @@ def _cross_checks(v: dict[str, Any], source: str) -> None:
     if v["solver.record_every"] % coarse:
         raise ConfigError("solver.record_every", v["solver.record_every"],
                           f"a whole multiple of solver.coarse_step_factor = {coarse} (rows are kept on the coarse "
-                          "steps' grid)", source)
+                          "steps' grid; coarse steps are taken by the monolithic solver only)", source)
     if v["train.vehicle"] == "consist":
         for key in ("train.consist", "train.axle_load_model"):
             if key not in v:
