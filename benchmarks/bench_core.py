@@ -48,6 +48,12 @@ PAPER_ROUTES = (
      {"solver.coarse_step_factor": 4, "solver.coarse_step_load_band": 0.3, "solver.record_every": 4}),
     ("steps of 4 dt while every wheel load is within 50 % of static",
      {"solver.coarse_step_factor": 4, "solver.coarse_step_load_band": 0.5, "solver.record_every": 4}),
+    ("3 rail elements per bay + interior flexibility + steps of 4 dt within 30 %",
+     {"track.rail_elements_per_segment": 3, "track.interior_flexibility": True, "solver.coarse_step_factor": 4,
+      "solver.record_every": 4}),
+    ("1 rail element per bay + interior flexibility + steps of 4 dt within 30 %",
+     {"track.rail_elements_per_segment": 1, "track.interior_flexibility": True, "solver.coarse_step_factor": 4,
+      "solver.record_every": 4}),
 )
 # the scaling table and the 50-car memory run use the baseline commit's rail mesh (1 element per bay, as in
 # issue 11's figures), so the ratio compares cores, not meshes; paper_case() runs the shipped mesh (4 per bay)
