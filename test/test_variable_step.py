@@ -142,3 +142,15 @@ def test_sim_node_exits_2_naming_the_key(tmp_path):
     assert code == 2 and "solver.coarse_step_factor" in err and "monolithic solver only" in err, err[-2000:]
     assert "Traceback" not in err and not list((tmp_path / "bags").glob("*"))  # no bag begun
     assert wait_no_processes() == []
+
+
+def test_streamed_history_equals_memory_with_chunks_off_the_coarse_grid(tmp_path):
+    """k = 3 against chunks of 2000 steps: the run steps dt up to each chunk's end, the rows stay every 3 dt,
+    and the streamed files hold the in-memory rows and metrics."""
+    over = {"train.speed_kmh": 150.0, "solver.coarse_step_factor": 3, "solver.record_every": 3}
+    mem = api.run(api.load("single_span", over))
+    streamed = api.run(api.load("single_span", {**over, "solver.history": "stream",
+                                                 "solver.history_path": str(tmp_path / "history")}))
+    assert streamed.metrics == mem.metrics
+    np.testing.assert_array_equal(np.asarray(streamed.wheel_loads), mem.wheel_loads)
+    np.testing.assert_allclose(np.diff(mem.t), 3 * 1e-4, rtol=1e-9)
