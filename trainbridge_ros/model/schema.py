@@ -143,8 +143,8 @@ SCHEMA: dict[str, Param] = {
     "solver.coarse_step_factor": Param("int", "optional, default 1 (off): steps of this many solver.time_step_s "
                                        "while every wheel load is within solver.coarse_step_load_band of static "
                                        "(monolithic solver only; solver.record_every a multiple of it). Measured at "
-                                       "4 with band 0.3 against 1 (bench_paper_routes): every factor within 0.01 % "
-                                       "at 80 and 310 km/h, dynamic factor -0.08 % at 150 km/h",
+                                       "4 with band 0.3 against 1 (bench_paper_routes): every factor within 0.02 % "
+                                       "at 80 and 310 km/h, 0.08 % at 150 km/h",
                                        low=1, high=16, section="coarse_steps"),
     "solver.coarse_step_load_band": Param("float", "optional, default 0.3: coarse steps while every wheel load is "
                                           "within this fraction of its static load, before and after the step",
