@@ -14,6 +14,8 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 
+from rclpy.publisher import Publisher
+
 from .messages import Ack
 
 
@@ -47,3 +49,15 @@ class IntraProcess:
             callback, msg = self.pending.popleft()
             callback(msg)
         return ran
+
+
+def publish(intra: IntraProcess | None, publisher: Publisher, msg: object) -> None:
+    """Publish msg on DDS and hand it to the subscribers in this process (none without intra-process deliveries)."""
+    publisher.publish(msg)
+    if intra is not None:
+        intra.publish(publisher.topic_name, msg)
+
+
+def local_subscribers(intra: IntraProcess | None, publisher: Publisher) -> int:
+    """Subscribers of the publisher's topic served by intra-process calls (none without them)."""
+    return intra.subscribers(publisher.topic_name) if intra is not None else 0

@@ -25,7 +25,7 @@ from ..model.partition import coupling_steps
 from ..model.scenario import Scenario
 from ..model.system import System, build_system
 from . import topics
-from .intra_process import IntraProcess
+from .intra_process import IntraProcess, local_subscribers, publish
 from .messages import (
     Ack,
     AckKind,
@@ -61,11 +61,6 @@ def decode(node: Node, decoder: Callable[..., T], msg: object, name: str, *args:
         return decoder(msg, name, *args)
     except ProtocolError as exc:
         raise ProtocolError(f"{exc} ({publishers_on(node, name)})") from None
-
-
-def local_subscribers(intra: IntraProcess | None, publisher: Publisher) -> int:
-    """Subscribers of the publisher's topic served by intra-process calls (none without them)."""
-    return intra.subscribers(publisher.topic_name) if intra is not None else 0
 
 
 class Participant(Node):
@@ -201,6 +196,4 @@ class Participant(Node):
 
     def publish(self, publisher: Publisher, msg: object) -> None:
         """Publish on DDS and hand msg to the subscribers of this process."""
-        publisher.publish(msg)
-        if self.intra is not None:
-            self.intra.publish(publisher.topic_name, msg)
+        publish(self.intra, publisher, msg)

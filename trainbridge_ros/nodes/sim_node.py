@@ -20,7 +20,6 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.publisher import Publisher
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -33,7 +32,7 @@ from ..model.system import build_system
 from ..model.validity import check_result
 from . import topics
 from .bridge_node import BridgeNode
-from .intra_process import IntraProcess
+from .intra_process import IntraProcess, local_subscribers, publish
 from .messages import (
     RUN_ID_MAX,
     Ack,
@@ -54,7 +53,7 @@ from .messages import (
 )
 from .monitor_node import MonitorNode
 from .params import as_json, check_same_scenario, declare_scenario
-from .participant import RUN_ID, Participant, decode, local_subscribers, publishers_on
+from .participant import RUN_ID, Participant, decode, publishers_on
 from .runtime import (
     EXIT_CONFIG,
     EXIT_FAILED,
@@ -198,12 +197,6 @@ class Graph:
                 self.children[role.label] = subprocess.Popen(cmd, preexec_fn=_ignore_interrupt,
                                                              env=child_environment())  # they die with sim_node
 
-    def publish(self, publisher: Publisher, msg: object) -> None:
-        """Publish on DDS and hand msg to the participants of this process that subscribe to it."""
-        publisher.publish(msg)
-        if self.intra is not None:
-            self.intra.publish(publisher.topic_name, msg)
-
     def check_children(self) -> None:
         for node in self.nodes:
             if node.failure:
@@ -321,7 +314,7 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
             due = pace.due(step * system.dt)
             graph.spin_until(lambda due=due: time.monotonic() >= due, timeout, lambda: "")
         sim.clock_pub.publish(Clock(clock=stamp(end_ns)))  # first: no message of this step is ahead of it
-        graph.publish(sim.step_pub, step_msg(Step(sim.run_id, index, n, end_ns)))
+        publish(graph.intra, sim.step_pub, step_msg(Step(sim.run_id, index, n, end_ns)))
         graph.wait_acks((AckKind.STEP, end_ns), timeout, f"step {index} (t = {end_ns / 1e9:.4f} s)")
         step += n
         if step / system.n_steps >= next_report:
