@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from trainbridge_ros.runner.pools import BLAS_THREAD_VARS
+
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE_COMMIT = "035eb5a"  # the last commit before issue 11's core changes (dense inverse columns)
 ROUND_START_COMMIT = "8fece5f"  # the core before the per-row band solve and row-span products (paper-case baseline)
@@ -61,7 +63,12 @@ def train_overrides(n_cars: int, rail_elements_per_bay: int | None = None) -> di
 def measure(n_cars: int, n_steps: int, config: str, with_static: bool = True,
             rail_elements_per_bay: int | None = RAIL_ELEMENTS_PER_BAY) -> dict[str, float]:
     """CPU seconds per step (median), operator set-up and static reference of one train, in this process
-    (rail_elements_per_bay None: the shipped mesh)."""
+    (rail_elements_per_bay None: the shipped mesh).
+
+    The stepping is timed by the CPU time of this thread (the compiled core runs in it alone): OpenBLAS's idle
+    worker threads spin for about 0.1 s after each call made while the operators are built, and the process's
+    CPU time counted that spin into a 200-step run (50 cars: 0.6 ms per step against 0.3 ms in this thread).
+    """
     from trainbridge_ros.model.scenario import load_scenario
     from trainbridge_ros.model.solver import CoupledStepper, allocate
     from trainbridge_ros.model.static import static_reference
@@ -70,18 +77,19 @@ def measure(n_cars: int, n_steps: int, config: str, with_static: bool = True,
     sc = load_scenario(config, train_overrides(n_cars, rail_elements_per_bay))
     system = build_system(sc)
     CoupledStepper(system).advance(10, allocate(system, 10), 0, 1)  # compile / load the cache
-    walls, setups = [], []
+    step_cpu, setups = [], []
     for _ in range(REPEATS if n_cars <= 20 else 2):
         t0 = time.process_time()
         stepper = CoupledStepper(system)
-        t1 = time.process_time()
-        stepper.advance(n_steps, allocate(system, n_steps), 0, 1)
-        walls.append(time.process_time() - t1)
-        setups.append(t1 - t0)
+        setups.append(time.process_time() - t0)
+        out = allocate(system, n_steps)
+        t1 = time.thread_time()
+        stepper.advance(n_steps, out, 0, 1)
+        step_cpu.append(time.thread_time() - t1)
     t0 = time.process_time()
     if with_static:
         static_reference(system, sc["metrics.static_position_step_m"])
-    return {"per_step": statistics.median(walls) / n_steps, "setup": statistics.median(setups),
+    return {"per_step": statistics.median(step_cpu) / n_steps, "setup": statistics.median(setups),
             "static": time.process_time() - t0 if with_static else float("nan"), "n_steps_pass": system.n_steps,
             "n_dof": system.structure.n_dof, "n_wheels": system.vehicle.n_wheels}
 
@@ -99,8 +107,9 @@ def baseline_checkout(commit: str = BASELINE_COMMIT) -> Path:
 
 def measure_in(checkout: Path, n_cars: int, n_steps: int, with_static: bool = True,
                rail_elements_per_bay: int | None = RAIL_ELEMENTS_PER_BAY) -> dict[str, float]:
-    """measure() run by the trainbridge_ros of `checkout`, in a fresh interpreter."""
-    env = {**os.environ, "PYTHONPATH": str(checkout)}
+    """measure() run by the trainbridge_ros of `checkout`, in a fresh interpreter with BLAS on one thread (so
+    no idle BLAS thread spins beside the timed set-up and static reference)."""
+    env = {**os.environ, **dict.fromkeys(BLAS_THREAD_VARS, "1"), "PYTHONPATH": str(checkout)}
     code = (f"import sys, json; sys.path.insert(0, {str(Path(__file__).parent)!r}); import bench_core as b; "
             f"print(json.dumps(b.measure({n_cars}, {n_steps}, {str(checkout / 'config' / 'single_span.yaml')!r}, "
             f"{with_static}, {rail_elements_per_bay})))")
