@@ -80,6 +80,11 @@ class StructureOperators(NamedTuple):
     run_dofs: np.ndarray  # (n_run, 2) global DOF of (w, theta), -1 if constrained
     interior_flexibility: np.ndarray  # (n_run - 1,) l^3 / (3 EI) of each running-beam element [m/N], 0: off
     inverse_window: np.ndarray  # (2 n_run, 2 window + 1)
+    # the distinct rows of inverse_window (the open track repeats bay after bay: most rows are equal bit for bit)
+    # and the one of each running-beam local DOF; the step kernels read these, so the rows the wheels use stay
+    # in cache
+    inverse_rows: np.ndarray  # (n_distinct, 2 window + 1)
+    inverse_row: np.ndarray  # (2 n_run,) inverse_window[r] == inverse_rows[inverse_row[r]]
     window: int
     deck_w_dofs: np.ndarray  # (n_deck,) recorded deflection DOFs
     deck_dofs: np.ndarray  # (n_deck, 2) (w, theta) DOFs published by the bridge partition
@@ -139,6 +144,17 @@ class ContactWork(NamedTuple):
     R: np.ndarray  # residual, then the Newton update
 
 
+class PairBlocks(NamedTuple):
+    """The structure's inverse at the element DOFs of every wheel pair in the contact band, gathered when either
+    wheel enters a new element and reused while both stay (a wheel crosses an element in about a hundred steps):
+    the gathers from the inverse window are then rare, and the per-step product reads 128 bytes per pair."""
+
+    G: np.ndarray  # (n_w, 4, 4, band + 1) G[i, p, q, j - i] = A^-1[g_ip, g_jq], 0 beyond the window or constrained
+    element: np.ndarray  # (n_w,) loc[i, 4] (twice the element index) when wheel i's blocks were gathered, -1: none
+    moved: np.ndarray  # (n_w,) work: wheel i has entered another element since
+    gij: np.ndarray  # (band + 1,) work: the sums of one wheel's pairs
+
+
 class StepWork(NamedTuple):
     """Work arrays of the drivers, allocated once per call by step_work."""
 
@@ -148,6 +164,7 @@ class StepWork(NamedTuple):
     shp: np.ndarray
     flex: np.ndarray  # (n_w,) element-interior flexibility under every wheel at this step [m/N]
     Q: np.ndarray  # (n_w, 2 band + 1) one-step flexibility at the wheels
+    blocks: PairBlocks  # the inverse entries Q is built from (structure_flexibility)
     contact: ContactWork
     d: np.ndarray  # (n_w,) gaps
     r: np.ndarray  # (n_w,) rail under the wheels
@@ -498,30 +515,50 @@ def structure_predict(c: Coefficients, ops: StructureOperators, s: StructureStat
 
 
 @nb.njit(cache=True)
+def gather_pair_block(ops: StructureOperators, loc: np.ndarray, i: int, j: int, G: np.ndarray) -> None:
+    """G[p, q, j - i] = A^-1[g_ip, g_jq] from the inverse window (0 where constrained or beyond the window)."""
+    w, rows, row = ops.window, ops.inverse_rows, ops.inverse_row
+    G[:, :, j - i] = 0.0
+    # an element's four DOFs lie within 6 of its first entry (consecutive running-beam nodes have at most one
+    # deck node between them; a constrained first DOF is -1): all pairs beyond the window
+    if abs(loc[i, 0] - loc[j, 0]) > w + 16:
+        return
+    for p in range(4):
+        gp = loc[i, p]
+        if gp < 0:
+            continue
+        for q in range(4):
+            gq = loc[j, q]
+            if gq >= 0 and abs(gp - gq) <= w:
+                G[p, q, j - i] = rows[row[loc[j, 4 + q]], gp - gq + w]
+
+
+@nb.njit(cache=True)
 def structure_flexibility(ops: StructureOperators, loc: np.ndarray, shp: np.ndarray, flex: np.ndarray, ap: float,
-                          band: int, Q: np.ndarray) -> None:
+                          band: int, blocks: PairBlocks, Q: np.ndarray) -> None:
     """Q[i, band + j - i] = (1 + alpha) N_i A^-1 N_j^T + flex_i [i = j]: rail under wheel i per newton at
-    wheel j, this step (flex: the element-interior part, see interior_flexibilities)."""
-    nw, w, inv = loc.shape[0], ops.window, ops.inverse_window
+    wheel j, this step (flex: the element-interior part, see interior_flexibilities). The A^-1 blocks of the
+    pairs whose wheels changed element are gathered anew (blocks.element -1: all)."""
+    nw, element, moved, gij = loc.shape[0], blocks.element, blocks.moved, blocks.gij
     for i in range(nw):
-        for j in range(i, min(nw, i + band + 1)):
-            gij = 0.0
-            # an element's four DOFs lie within 6 of its first entry (consecutive running-beam nodes have at
-            # most one deck node between them; a constrained first DOF is -1): all pairs beyond the window
-            if abs(loc[i, 0] - loc[j, 0]) > w + 16:
-                Q[i, band + j - i] = 0.0
-                Q[j, band + i - j] = 0.0
-                continue
-            for p in range(4):
-                gp = loc[i, p]
-                if gp < 0:
-                    continue
-                for q in range(4):
-                    gq = loc[j, q]
-                    if gq >= 0 and abs(gp - gq) <= w:
-                        gij += shp[i, p] * inv[loc[j, 4 + q], gp - gq + w] * shp[j, q]
-            Q[i, band + j - i] = ap * gij
-            Q[j, band + i - j] = ap * gij
+        moved[i] = loc[i, 4] != element[i]
+        element[i] = loc[i, 4]
+    for i in range(nw):
+        n_pairs = min(nw, i + band + 1) - i
+        G = blocks.G[i]
+        for m in range(n_pairs):
+            if moved[i] or moved[i + m]:
+                gather_pair_block(ops, loc, i, i + m, G)
+            gij[m] = 0.0
+        # the pairs of wheel i summed side by side (independent chains), each in the order p, q
+        for p in range(4):
+            for q in range(4):
+                sp, g = shp[i, p], G[p, q]
+                for m in range(n_pairs):
+                    gij[m] += sp * g[m] * shp[i + m, q]
+        for m in range(n_pairs):
+            Q[i, band + m] = ap * gij[m]
+            Q[i + m, band - m] = ap * gij[m]
         Q[i, band] += flex[i]
 
 
@@ -533,14 +570,14 @@ def structure_correct(c: Coefficients, ops: StructureOperators, loc: np.ndarray,
     c0, c2, c3, gamma, dt = c.c0, c.c2, c.c3, c.gamma, c.dt
     ap = 1.0 + c.alpha
     u, v, a = s.u, s.v, s.a
-    n, w, inv = u.size, ops.window, ops.inverse_window
+    n, w, rows, row = u.size, ops.window, ops.inverse_rows, ops.inverse_row
     for i in range(P.size):
         for q in range(4):
             g = loc[i, q]
             if g >= 0:
                 f = ap * shp[i, q] * P[i]
                 lo, hi = max(0, w - g), min(2 * w + 1, n - g + w)
-                src = inv[loc[i, 4 + q], lo:hi]
+                src = rows[row[loc[i, 4 + q]], lo:hi]
                 dst = u_lin[g - w + lo:g - w + hi]  # views with a zero base index: LLVM vectorises the axpy
                 for o in range(hi - lo):
                     dst[o] += f * src[o]
@@ -613,11 +650,19 @@ def vehicle_correct(c: Coefficients, ops: VehicleOperators, z_lin: np.ndarray, s
 
 
 @nb.njit(cache=True)
+def pair_blocks(n_wheels: int, band: int) -> PairBlocks:
+    """An empty PairBlocks (nothing gathered yet)."""
+    return PairBlocks(np.zeros((n_wheels, 4, 4, band + 1)), np.full(n_wheels, -1, dtype=np.int64),
+                      np.zeros(n_wheels, dtype=np.bool_), np.zeros(band + 1))
+
+
+@nb.njit(cache=True)
 def step_work(n_wheels: int, n: int, n_v: int, band: int) -> StepWork:
     """Work arrays for n_wheels wheels, n structure and n_v vehicle DOFs (no element guess yet: -1)."""
     return StepWork(np.full((n_wheels, 8), -1, dtype=np.int64), np.empty((n_wheels, 4)),
                     np.full((n_wheels, 8), -1, dtype=np.int64), np.empty((n_wheels, 4)), np.zeros(n_wheels),
-                    np.zeros((n_wheels, 2 * band + 1)), contact_work(n_wheels, band), np.empty(n_wheels),
+                    np.zeros((n_wheels, 2 * band + 1)), pair_blocks(n_wheels, band), contact_work(n_wheels, band),
+                    np.empty(n_wheels),
                     np.empty(n_wheels), np.empty((3, n)), np.empty((4, n_v)), np.zeros(n + ROW_BAND_MAX),
                     np.zeros(n_v))
 
@@ -696,7 +741,7 @@ def run_steps(step0: int, n_steps: int, c: Coefficients, so: StructureOperators,
         for i in range(nw):
             d[i] -= r[i]
         if wheels.kind != ContactKind.PRESCRIBED:
-            structure_flexibility(so, loc, shp, flex, ap, b, Q)
+            structure_flexibility(so, loc, shp, flex, ap, b, sw.blocks, Q)
             add_vehicle_flexibility(vo, b, Q)
         if not contact_step(wheels, d, Q, vs.P, vs.p_older, cw):
             return -step

@@ -122,13 +122,15 @@ class StructureOps:
         self.cb = row_layout(self.upper) if self.upper.shape[0] - 1 <= core.ROW_BAND_MAX else self.upper
         self.run_dofs = st.run_dofs.astype(np.int64)
         window_cols, self.window = inverse_window(ab, self.run_dofs.ravel())
+        distinct_rows, row_of = np.unique(window_cols, axis=0, return_inverse=True)
         self.operators = core.StructureOperators(
             factor=self.cb, factor_width=row_widths(self.cb) if self.cb is not self.upper else np.zeros(0, np.int64),
             dinv=self.dinv, mass_damping=shared_row_spans(st.M, st.C), stiffness=csr_parts(st.K),
             run_x=np.ascontiguousarray(st.run_x, dtype=float), run_dofs=self.run_dofs,
             interior_flexibility=np.ascontiguousarray(st.run_interior_flexibility, dtype=float),
-            inverse_window=window_cols, window=self.window, deck_w_dofs=st.deck_w_dofs.astype(np.int64),
-            deck_dofs=st.node_dofs[st.deck_nodes].astype(np.int64))
+            inverse_window=window_cols, inverse_rows=np.ascontiguousarray(distinct_rows),
+            inverse_row=row_of.reshape(-1).astype(np.int64), window=self.window,
+            deck_w_dofs=st.deck_w_dofs.astype(np.int64), deck_dofs=st.node_dofs[st.deck_nodes].astype(np.int64))
 
     def coupling_distance(self) -> float:
         """Largest wheel spacing [m] at which two wheels' elements can share a window entry."""

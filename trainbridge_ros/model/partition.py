@@ -102,7 +102,7 @@ def coupled_structure_steps(step0: int, n_steps: int, c: core.Coefficients, so: 
         for i in range(nw):  # wheel predicted without new forces: z_free + Q_v P_ref + increment response
             d[i] += z_free[m, i] + held[i] - r[i]
         if wheels.kind != ContactKind.PRESCRIBED:
-            core.structure_flexibility(so, loc, shp, flex, ap, b, Q)
+            core.structure_flexibility(so, loc, shp, flex, ap, b, sw.blocks, Q)
             core.add_vehicle_flexibility(vo, b, Q)
         if not core.contact_step(wheels, d, Q, p, p_older, cw):
             return -step
