@@ -224,21 +224,34 @@ def band_solve(cb: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
 
 @nb.njit(cache=True)
 def band_solve_fixed(rows: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
-    """band_solve for half-bandwidth BAND, with a trip count LLVM can unroll (about 30 % faster).
+    """band_solve for half-bandwidth BAND = 5, the entries still to come carried in registers.
 
     rows[j, m] = U[j, j + m] (m = 0..BAND), zero past the end; y has BAND zero entries after the n unknowns.
+    Each y is updated in the same order as in band_solve; keeping the next five in locals instead of y takes
+    the store-to-load round trip off the chain from one row to the next (about 1.3x).
     """
     n = dinv.size
+    t1, t2, t3, t4, t5 = y[0], y[1], y[2], y[3], y[4]  # y[j .. j + 4] with every update of rows before j
     for j in range(n):
-        yj = y[j] * dinv[j]
+        yj = t1 * dinv[j]
         y[j] = yj
-        for m in range(1, BAND + 1):
-            y[j + m] -= rows[j, m] * yj
+        r = rows[j]
+        t1 = t2 - r[1] * yj
+        t2 = t3 - r[2] * yj
+        t3 = t4 - r[3] * yj
+        t4 = t5 - r[4] * yj
+        t5 = y[j + 5] - r[5] * yj
+    x1, x2, x3, x4, x5 = 0.0, 0.0, 0.0, 0.0, 0.0  # x[j + 1 .. j + 5], zero past the end
     for j in range(n - 1, -1, -1):
-        s = y[j]
-        for m in range(BAND, 0, -1):  # the term of y[j + 1], just computed, last: a short dependent chain
-            s -= rows[j, m] * y[j + m]
-        y[j] = s * dinv[j]
+        r = rows[j]
+        s = y[j] - r[5] * x5
+        s -= r[4] * x4
+        s -= r[3] * x3
+        s -= r[2] * x2
+        s -= r[1] * x1  # the term of x[j + 1], just computed, last: a short dependent chain
+        xj = s * dinv[j]
+        y[j] = xj
+        x1, x2, x3, x4, x5 = xj, x1, x2, x3, x4
 
 
 @nb.njit(cache=True)
