@@ -28,6 +28,9 @@ BAND = 5  # half-bandwidth of the track+deck matrices as assembled (Rayleigh dam
 # widest half-bandwidth kept in row layout (band_solve_rows); wider factors (modal deck damping couples every
 # deck DOF) keep scipy's upper layout. Also the zero padding the structure's work vectors carry.
 ROW_BAND_MAX = 24
+# zero entries either side of each distinct row of the structure's inverse window: one element's DOFs lie within
+# this many of each other, so structure_correct can read a wheel's four rows over one common span
+INVERSE_PAD = 8
 
 
 class Coefficients(NamedTuple):
@@ -83,8 +86,8 @@ class StructureOperators(NamedTuple):
     # the distinct rows of inverse_window (the open track repeats bay after bay: most rows are equal bit for bit)
     # and the one of each running-beam local DOF; the step kernels read these, so the rows the wheels use stay
     # in cache
-    inverse_rows: np.ndarray  # (n_distinct, 2 window + 1)
-    inverse_row: np.ndarray  # (2 n_run,) inverse_window[r] == inverse_rows[inverse_row[r]]
+    inverse_rows: np.ndarray  # (n_distinct, INVERSE_PAD + 2 window + 1 + INVERSE_PAD), zero padded
+    inverse_row: np.ndarray  # (2 n_run,) inverse_window[r] == inverse_rows[inverse_row[r], INVERSE_PAD:-INVERSE_PAD]
     window: int
     deck_w_dofs: np.ndarray  # (n_deck,) recorded deflection DOFs
     deck_dofs: np.ndarray  # (n_deck, 2) (w, theta) DOFs published by the bridge partition
@@ -543,7 +546,7 @@ def gather_pair_block(ops: StructureOperators, loc: np.ndarray, i: int, j: int, 
         for q in range(4):
             gq = loc[j, q]
             if gq >= 0 and abs(gp - gq) <= w:
-                G[p, q, j - i] = rows[row[loc[j, 4 + q]], gp - gq + w]
+                G[p, q, j - i] = rows[row[loc[j, 4 + q]], INVERSE_PAD + gp - gq + w]
 
 
 @nb.njit(cache=True)
@@ -576,24 +579,43 @@ def structure_flexibility(ops: StructureOperators, loc: np.ndarray, shp: np.ndar
 
 
 @nb.njit(cache=True)
+def wheel_column(ops: StructureOperators, loc: np.ndarray, i: int, q: int, g_lo: int, lo: int) -> np.ndarray:
+    """A^-1 e_g for DOF q of wheel i's element, g = loc[i, q], as a view from global entry lo (zero padding
+    beyond the window; a constrained DOF's row is zero throughout, so it is placed at g_lo, the element's first
+    free DOF: it adds nothing wherever it stands)."""
+    g = loc[i, q] if loc[i, q] >= 0 else g_lo
+    return ops.inverse_rows[ops.inverse_row[loc[i, 4 + q]], INVERSE_PAD + ops.window - g + lo:]
+
+
+@nb.njit(cache=True)
 def structure_correct(c: Coefficients, ops: StructureOperators, loc: np.ndarray, shp: np.ndarray, P: np.ndarray,
                       u_lin: np.ndarray, s: StructureState) -> None:
     """Add the response to the contact forces, A^-1 (1 + alpha) N^T P from the inverse window (entries
-    beyond it are below round-off), and update u, v, a."""
+    beyond it are below round-off), and update u, v, a.
+
+    A wheel's four DOF columns are added in one pass over the span they cover together (the zero padding of
+    the rows stands in where a column's window ends), each entry summing them in DOF order.
+    """
     c0, c2, c3, gamma, dt = c.c0, c.c2, c.c3, c.gamma, c.dt
     ap = 1.0 + c.alpha
     u, v, a = s.u, s.v, s.a
-    n, w, rows, row = u.size, ops.window, ops.inverse_rows, ops.inverse_row
+    n, w = u.size, ops.window
     for i in range(P.size):
+        g_lo, g_hi = n, -1
         for q in range(4):
-            g = loc[i, q]
-            if g >= 0:
-                f = ap * shp[i, q] * P[i]
-                lo, hi = max(0, w - g), min(2 * w + 1, n - g + w)
-                src = rows[row[loc[i, 4 + q]], lo:hi]
-                dst = u_lin[g - w + lo:g - w + hi]  # views with a zero base index: LLVM vectorises the axpy
-                for o in range(hi - lo):
-                    dst[o] += f * src[o]
+            if loc[i, q] >= 0:
+                g_lo, g_hi = min(g_lo, loc[i, q]), max(g_hi, loc[i, q])
+        if g_hi < 0:
+            continue
+        lo, hi = max(0, g_lo - w), min(n, g_hi + w + 1)
+        f0, f1, f2, f3 = (ap * shp[i, 0] * P[i], ap * shp[i, 1] * P[i], ap * shp[i, 2] * P[i],
+                          ap * shp[i, 3] * P[i])
+        # views from entry lo of each column: zero base indices, so LLVM vectorises the loop
+        s0, s1 = wheel_column(ops, loc, i, 0, g_lo, lo), wheel_column(ops, loc, i, 1, g_lo, lo)
+        s2, s3 = wheel_column(ops, loc, i, 2, g_lo, lo), wheel_column(ops, loc, i, 3, g_lo, lo)
+        dst = u_lin[lo:hi]
+        for o in range(hi - lo):
+            dst[o] = dst[o] + f0 * s0[o] + f1 * s1[o] + f2 * s2[o] + f3 * s3[o]
     for k in range(n):
         a_new = c0 * (u_lin[k] - u[k]) - c2 * v[k] - c3 * a[k]
         v[k] += dt * ((1 - gamma) * a[k] + gamma * a_new)

@@ -109,6 +109,18 @@ def inverse_window(ab: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, int]:
         window = min(2 * window, n)  # at n nothing lies beyond the window: the loop ends
 
 
+def check_element_spread(run_dofs: np.ndarray) -> None:
+    """Raise ValueError unless every running-beam element's free DOFs lie within core.INVERSE_PAD of each other
+    (the structure numbers its nodes along x, so at most one deck node comes between two rail nodes)."""
+    dofs = np.concatenate([run_dofs[:-1], run_dofs[1:]], axis=1).astype(float)
+    dofs[dofs < 0] = np.nan
+    free = ~np.all(np.isnan(dofs), axis=1)
+    spread = np.nanmax(dofs[free], axis=1) - np.nanmin(dofs[free], axis=1)
+    if spread.size and spread.max() > core.INVERSE_PAD:
+        raise ValueError(f"a running-beam element spans {int(spread.max())} DOFs; the step kernels allow "
+                         f"{core.INVERSE_PAD} (core.INVERSE_PAD)")
+
+
 class StructureOps:
     """Banded Cholesky of the structure's effective matrix, its inverse near the running beam, M/C/K."""
 
@@ -123,12 +135,14 @@ class StructureOps:
         self.run_dofs = st.run_dofs.astype(np.int64)
         window_cols, self.window = inverse_window(ab, self.run_dofs.ravel())
         distinct_rows, row_of = np.unique(window_cols, axis=0, return_inverse=True)
+        check_element_spread(self.run_dofs)
+        pad = core.INVERSE_PAD
         self.operators = core.StructureOperators(
             factor=self.cb, factor_width=row_widths(self.cb) if self.cb is not self.upper else np.zeros(0, np.int64),
             dinv=self.dinv, mass_damping=shared_row_spans(st.M, st.C), stiffness=csr_parts(st.K),
             run_x=np.ascontiguousarray(st.run_x, dtype=float), run_dofs=self.run_dofs,
             interior_flexibility=np.ascontiguousarray(st.run_interior_flexibility, dtype=float),
-            inverse_window=window_cols, inverse_rows=np.ascontiguousarray(distinct_rows),
+            inverse_window=window_cols, inverse_rows=np.pad(distinct_rows, ((0, 0), (pad, pad))),
             inverse_row=row_of.reshape(-1).astype(np.int64), window=self.window,
             deck_w_dofs=st.deck_w_dofs.astype(np.int64), deck_dofs=st.node_dofs[st.deck_nodes].astype(np.int64))
 
