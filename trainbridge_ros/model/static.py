@@ -13,12 +13,13 @@ from .system import System
 def point_shapes(system: System, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Free-DOF indices (n, 4; -1 if constrained) and Hermite values (n, 4) of running-beam points x."""
     st = system.structure
-    xs = st.run_x
+    xs, run_dofs = st.run_x, st.run_dofs
     e = np.clip(np.searchsorted(xs, x) - 1, 0, len(xs) - 2)
     length = xs[e + 1] - xs[e]
     xi = np.clip((x - xs[e]) / length, 0.0, 1.0)
-    shapes = hermite(xi, length).T.reshape(len(x), 4)
-    dofs = np.concatenate([st.run_dofs[e], st.run_dofs[e + 1]], axis=1)
+    shapes = hermite(xi, length).T
+    dofs = np.empty((len(x), 4), dtype=run_dofs.dtype)
+    dofs[:, :2], dofs[:, 2:] = run_dofs[e], run_dofs[e + 1]
     return dofs, np.where(dofs >= 0, shapes, 0.0)
 
 
@@ -68,7 +69,7 @@ def initial_state(system: System) -> dict[str, np.ndarray]:
 
 
 INFLUENCE_TOL = 1e-18  # influence-line values below this fraction of the largest are treated as zero
-PAIRS_PER_CHUNK = 20_000  # (position, wheel) pairs evaluated together: bounds the work arrays (~10 MB)
+WORK_ENTRIES = 1_000_000  # (position, wheel) pairs x deck nodes evaluated together: bounds the work arrays (8 MB)
 
 
 def static_reference(system: System, step: float) -> dict[str, np.ndarray | float]:
@@ -78,7 +79,9 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
     By reciprocity the deflection of deck node k under the train is sum_w P_w I_k(x_w), with the
     influence line I_k(x) = N(x) K^-1 e_k: one solve per deck node, then every wheel only over the
     positions where it stands within the influence lines' reach (they decay away from the bridge), so
-    the cost grows with the train, not with the train squared.
+    the cost grows with the train, not with the train squared. The shape values of a few wheels' pairs
+    form one sparse matrix (four entries a row) applied to the influence lines at once, and each wheel's
+    run of positions is added as one slice, the wheels in order.
     """
     st, veh = system.structure, system.vehicle
     x_lead = np.arange(st.bridge_start, st.bridge_end + veh.length + step, step)
@@ -92,21 +95,26 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
     run_x = st.run_x
     x_lo = run_x[max(inside.min() - 1, 0)]
     x_hi = run_x[min(inside.max() + 1, len(run_x) - 1)]
-    # (position, wheel) pairs with the wheel inside the reach: a contiguous run of positions per wheel,
-    # taken a few wheels at a time so the work arrays stay small however long the train
+    # each wheel's positions inside the reach: a contiguous run, taken a few wheels at a time so the work
+    # arrays stay small however long the train
     first = np.searchsorted(x_lead, x_lo - veh.wheel_offsets, side="left")
     counts = np.maximum(np.searchsorted(x_lead, x_hi - veh.wheel_offsets, side="right") - first, 0)
-    W = np.zeros((len(dofs), len(x_lead)))  # (n_deck, n_positions)
-    per_chunk = max(1, PAIRS_PER_CHUNK // max(int(counts.max(initial=0)), 1))
+    W = np.zeros((len(x_lead), len(dofs)))  # (n_positions, n_deck)
+    pairs_per_chunk = WORK_ENTRIES // max(len(dofs), 4)
+    per_chunk = max(1, pairs_per_chunk // max(int(counts.max(initial=0)), 1))
     for start in range(0, veh.n_wheels, per_chunk):
         wheels = np.arange(start, min(start + per_chunk, veh.n_wheels))
         c = counts[wheels]
+        ends = np.cumsum(c)
         wheel = np.repeat(wheels, c)
-        pos = np.arange(c.sum()) - np.repeat(np.cumsum(c) - c, c) + np.repeat(first[wheels], c)
+        pos = np.arange(ends[-1]) - np.repeat(ends - c, c) + np.repeat(first[wheels], c)
         wd, shapes = point_shapes(system, x_lead[pos] + veh.wheel_offsets[wheel])
-        contrib = veh.static_loads[wheel, None] * np.einsum("pq,pqk->pk", shapes, Z[np.where(wd >= 0, wd, -1)])
-        for k in range(len(dofs)):
-            W[k] += np.bincount(pos, weights=contrib[:, k], minlength=len(x_lead))
+        N = sp.csr_matrix((shapes.ravel(), np.where(wd >= 0, wd, st.n_dof).ravel(), np.arange(0, wd.size + 1, 4)),
+                          shape=(len(pos), st.n_dof + 1))
+        contrib = (N @ Z) * veh.static_loads[wheel, None]
+        for k, w in enumerate(wheels):
+            W[first[w]:first[w] + c[k]] += contrib[ends[k] - c[k]:ends[k]]
+    W = W.T  # (n_deck, n_positions)
     node, pos = np.unravel_index(np.argmax(W), W.shape)
     return {"envelope": W.max(axis=1), "max": float(W[node, pos]), "node": int(node),
             "x": float(st.deck_x[node]), "lead_x": float(x_lead[pos])}
