@@ -145,6 +145,7 @@ class ContactWork(NamedTuple):
 
     J: np.ndarray  # (n_w, 2 band + 1) Newton matrix, factorised in place
     R: np.ndarray  # residual, then the Newton update
+    delta: np.ndarray  # (n_w,) penetrations
 
 
 class PairBlocks(NamedTuple):
@@ -156,6 +157,7 @@ class PairBlocks(NamedTuple):
     element: np.ndarray  # (n_w,) loc[i, 4] (twice the element index) when wheel i's blocks were gathered, -1: none
     moved: np.ndarray  # (n_w,) work: wheel i has entered another element since
     gij: np.ndarray  # (band + 1,) work: the sums of one wheel's pairs
+    shape_t: np.ndarray  # (4, n_w) work: the shape values, transposed (contiguous over the wheels)
 
 
 class StepWork(NamedTuple):
@@ -325,11 +327,14 @@ def band_lu_solve(J: np.ndarray, band: int, x: np.ndarray) -> None:
     n = x.size
     for k in range(n):
         piv = 1.0 / J[k, band]
-        for i in range(k + 1, min(n, k + band + 1)):
+        top = min(n, k + band + 1)
+        pivot_row = J[k, band + 1:band + top - k]  # J[k, k + 1 .. top - 1]: views, so LLVM vectorises the update
+        for i in range(k + 1, top):
             factor = J[i, band + k - i] * piv
             if factor != 0.0:
-                for j in range(k + 1, min(n, k + band + 1)):
-                    J[i, band + j - i] -= factor * J[k, band + j - k]
+                row = J[i, band + k + 1 - i:band + top - i]
+                for m in range(top - k - 1):
+                    row[m] -= factor * pivot_row[m]
                 x[i] -= factor * x[k]
     for k in range(n - 1, -1, -1):
         s = x[k]
@@ -459,15 +464,18 @@ def solve_contact(wheels: Wheels, d: np.ndarray, Q: np.ndarray, P: np.ndarray, w
     """
     nw, b = d.size, wheels.band
     kind, coef, tension, tol = wheels.kind, wheels.coefficient, wheels.tension, wheels.tol
-    J, R = w.J, w.R
+    J, R, delta = w.J, w.R, w.delta
     for it in range(MAX_NEWTON):
+        # delta = d - Q P, each wheel's terms subtracted in the order of j; the offsets j - i outermost, so
+        # the wheels' sums are independent chains
+        delta[:] = d
+        for m in range(-b, b + 1):
+            for i in range(max(0, -m), min(nw, nw - m)):
+                delta[i] -= Q[i, b + m] * P[i + m]
         res = 0.0
         for i in range(nw):
             lo, hi = max(0, i - b), min(nw, i + b + 1)
-            delta = d[i]
-            for j in range(lo, hi):
-                delta -= Q[i, b + j - i] * P[j]
-            f, df = contact_force(kind, coef, tension, delta)
+            f, df = contact_force(kind, coef, tension, delta[i])
             R[i] = P[i] - f
             res = max(res, abs(R[i]))
             for j in range(lo, hi):
@@ -498,7 +506,7 @@ def contact_step(wheels: Wheels, d: np.ndarray, Q: np.ndarray, P: np.ndarray, p_
 @nb.njit(cache=True)
 def contact_work(n_wheels: int, band: int) -> ContactWork:
     """Work arrays of solve_contact."""
-    return ContactWork(np.zeros((n_wheels, 2 * band + 1)), np.empty(n_wheels))
+    return ContactWork(np.zeros((n_wheels, 2 * band + 1)), np.empty(n_wheels), np.empty(n_wheels))
 
 
 # --- structure step ------------------------------------------------------------------------------------
@@ -555,10 +563,12 @@ def structure_flexibility(ops: StructureOperators, loc: np.ndarray, shp: np.ndar
     """Q[i, band + j - i] = (1 + alpha) N_i A^-1 N_j^T + flex_i [i = j]: rail under wheel i per newton at
     wheel j, this step (flex: the element-interior part, see interior_flexibilities). The A^-1 blocks of the
     pairs whose wheels changed element are gathered anew (blocks.element -1: all)."""
-    nw, element, moved, gij = loc.shape[0], blocks.element, blocks.moved, blocks.gij
+    nw, element, moved, gij, shape_t = loc.shape[0], blocks.element, blocks.moved, blocks.gij, blocks.shape_t
     for i in range(nw):
         moved[i] = loc[i, 4] != element[i]
         element[i] = loc[i, 4]
+        for q in range(4):
+            shape_t[q, i] = shp[i, q]
     for i in range(nw):
         n_pairs = min(nw, i + band + 1) - i
         G = blocks.G[i]
@@ -569,9 +579,9 @@ def structure_flexibility(ops: StructureOperators, loc: np.ndarray, shp: np.ndar
         # the pairs of wheel i summed side by side (independent chains), each in the order p, q
         for p in range(4):
             for q in range(4):
-                sp, g = shp[i, p], G[p, q]
+                sp, g, sq = shp[i, p], G[p, q], shape_t[q, i:]
                 for m in range(n_pairs):
-                    gij[m] += sp * g[m] * shp[i + m, q]
+                    gij[m] += sp * g[m] * sq[m]
         for m in range(n_pairs):
             Q[i, band + m] = ap * gij[m]
             Q[i + m, band - m] = ap * gij[m]
@@ -688,7 +698,7 @@ def vehicle_correct(c: Coefficients, ops: VehicleOperators, z_lin: np.ndarray, s
 def pair_blocks(n_wheels: int, band: int) -> PairBlocks:
     """An empty PairBlocks (nothing gathered yet)."""
     return PairBlocks(np.zeros((n_wheels, 4, 4, band + 1)), np.full(n_wheels, -1, dtype=np.int64),
-                      np.zeros(n_wheels, dtype=np.bool_), np.zeros(band + 1))
+                      np.zeros(n_wheels, dtype=np.bool_), np.zeros(band + 1), np.zeros((4, n_wheels)))
 
 
 @nb.njit(cache=True)
