@@ -31,7 +31,8 @@ def csr_parts(A: sp.spmatrix | np.ndarray) -> core.Csr:
 
 
 def shared_row_spans(A: sp.spmatrix, B: sp.spmatrix) -> core.RowSpanPair:
-    """A and B row by row over the span of columns either has a nonzero in (zeros inside the span kept)."""
+    """A and B row by row over the span of columns either has a nonzero in (zeros inside the span kept), each
+    distinct pair of rows once (rows of equal values and length share one, wherever they start)."""
     a, b = sp.csr_matrix(A), sp.csr_matrix(B)
     pattern = sp.csr_matrix((abs(a) + abs(b)) != 0)
     n = pattern.shape[0]
@@ -47,7 +48,9 @@ def shared_row_spans(A: sp.spmatrix, B: sp.spmatrix) -> core.RowSpanPair:
     row_ids = np.broadcast_to(np.arange(n)[:, None], cols.shape)
     data_a = np.where(inside, np.asarray(a[row_ids.ravel(), cols.ravel()]).reshape(cols.shape), 0.0)
     data_b = np.where(inside, np.asarray(b[row_ids.ravel(), cols.ravel()]).reshape(cols.shape), 0.0)
-    return core.RowSpanPair(np.ascontiguousarray(data_a), np.ascontiguousarray(data_b), start, length)
+    distinct, row = np.unique(np.concatenate([data_a, data_b], axis=1), axis=0, return_inverse=True)
+    return core.RowSpanPair(np.ascontiguousarray(distinct[:, :width]), np.ascontiguousarray(distinct[:, width:]),
+                            start, length, row.reshape(-1).astype(np.int64))
 
 
 def row_layout(upper: np.ndarray) -> np.ndarray:
@@ -133,12 +136,17 @@ class StructureOps:
         # the factor as the core's step kernels take it: row layout unless the band is wider than the core keeps
         self.cb = row_layout(self.upper) if self.upper.shape[0] - 1 <= core.ROW_BAND_MAX else self.upper
         self.run_dofs = st.run_dofs.astype(np.int64)
+        factor_rows, factor_row = np.zeros((0, core.BAND + 1)), np.zeros(0, np.int64)
+        if self.cb.shape == (st.n_dof, core.BAND + 1):  # band_solve_fixed's layout: each distinct row once
+            factor_rows, factor_row = np.unique(self.cb, axis=0, return_inverse=True)
+            factor_row = factor_row.reshape(-1).astype(np.int64)
         window_cols, self.window = inverse_window(ab, self.run_dofs.ravel())
         distinct_rows, row_of = np.unique(window_cols, axis=0, return_inverse=True)
         check_element_spread(self.run_dofs)
         pad = core.INVERSE_PAD
         self.operators = core.StructureOperators(
             factor=self.cb, factor_width=row_widths(self.cb) if self.cb is not self.upper else np.zeros(0, np.int64),
+            factor_rows=factor_rows, factor_row=factor_row,
             dinv=self.dinv, mass_damping=shared_row_spans(st.M, st.C), stiffness=csr_parts(st.K),
             run_x=np.ascontiguousarray(st.run_x, dtype=float), run_dofs=self.run_dofs,
             interior_flexibility=np.ascontiguousarray(st.run_interior_flexibility, dtype=float),
