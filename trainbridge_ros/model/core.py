@@ -155,6 +155,8 @@ class ContactWork(NamedTuple):
     J: np.ndarray  # (n_w, 2 band + 1) Newton matrix, factorised in place
     R: np.ndarray  # residual, then the Newton update
     delta: np.ndarray  # (n_w,) penetrations
+    slope: np.ndarray  # (n_w,) dP/d(delta) of each wheel
+    QT: np.ndarray  # (2 band + 1, n_w) QT[band + m, i] = Q[i, band + m]: contiguous over the wheels
 
 
 class PairBlocks(NamedTuple):
@@ -376,16 +378,19 @@ def band_lu_solve(J: np.ndarray, band: int, x: np.ndarray) -> None:
     semi-definite) the leading minors are those of the SPD I + D^1/2 Q D^1/2, so every pivot is >= 1.
     """
     n = x.size
+    pivot_row = np.empty(band)  # J[k, k + 1 .. top - 1], copied: the row updates then read another array
     for k in range(n):
         piv = 1.0 / J[k, band]
         top = min(n, k + band + 1)
-        pivot_row = J[k, band + 1:band + top - k]  # J[k, k + 1 .. top - 1]: views, so LLVM vectorises the update
+        width = top - k - 1
+        for m in range(width):
+            pivot_row[m] = J[k, band + 1 + m]
         for i in range(k + 1, top):
             factor = J[i, band + k - i] * piv
             if factor != 0.0:
-                row = J[i, band + k + 1 - i:band + top - i]
-                for m in range(top - k - 1):
-                    row[m] -= factor * pivot_row[m]
+                base = band + k + 1 - i
+                for m in range(width):
+                    J[i, base + m] -= factor * pivot_row[m]
                 x[i] -= factor * x[k]
     for k in range(n - 1, -1, -1):
         s = x[k]
@@ -515,25 +520,30 @@ def solve_contact(wheels: Wheels, d: np.ndarray, Q: np.ndarray, P: np.ndarray, w
     """
     nw, b = d.size, wheels.band
     kind, coef, tension, tol = wheels.kind, wheels.coefficient, wheels.tension, wheels.tol
-    J, R, delta = w.J, w.R, w.delta
+    J, R, delta, slope, QT = w.J, w.R, w.delta, w.slope, w.QT
+    for i in range(nw):
+        for k in range(2 * b + 1):
+            QT[k, i] = Q[i, k]
     for it in range(MAX_NEWTON):
         # delta = d - Q P, each wheel's terms subtracted in the order of j; the offsets j - i outermost, so
-        # the wheels' sums are independent chains
+        # the wheels' sums are independent chains over contiguous rows of QT
         delta[:] = d
         for m in range(-b, b + 1):
+            q = QT[b + m]
             for i in range(max(0, -m), min(nw, nw - m)):
-                delta[i] -= Q[i, b + m] * P[i + m]
+                delta[i] -= q[i] * P[i + m]
         res = 0.0
         for i in range(nw):
-            lo, hi = max(0, i - b), min(nw, i + b + 1)
-            f, df = contact_force(kind, coef, tension, delta[i])
+            f, slope[i] = contact_force(kind, coef, tension, delta[i])
             R[i] = P[i] - f
             res = max(res, abs(R[i]))
-            for j in range(lo, hi):
-                J[i, b + j - i] = df * Q[i, b + j - i]
-            J[i, b] += 1.0
         if res < tol:  # force residual [N] small enough: the last update converged
             return it
+        for i in range(nw):  # whole rows: the entries beyond the matrix's corners are never read
+            row, q_row, f = J[i], Q[i], slope[i]
+            for k in range(2 * b + 1):
+                row[k] = f * q_row[k]
+            row[b] += 1.0
         band_lu_solve(J, b, R)
         for i in range(nw):
             P[i] -= R[i]
@@ -557,7 +567,8 @@ def contact_step(wheels: Wheels, d: np.ndarray, Q: np.ndarray, P: np.ndarray, p_
 @nb.njit(cache=True)
 def contact_work(n_wheels: int, band: int) -> ContactWork:
     """Work arrays of solve_contact."""
-    return ContactWork(np.zeros((n_wheels, 2 * band + 1)), np.empty(n_wheels), np.empty(n_wheels))
+    return ContactWork(np.zeros((n_wheels, 2 * band + 1)), np.empty(n_wheels), np.empty(n_wheels),
+                       np.empty(n_wheels), np.zeros((2 * band + 1, n_wheels)))
 
 
 # --- structure step ------------------------------------------------------------------------------------
