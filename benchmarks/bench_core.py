@@ -28,8 +28,6 @@ from pathlib import Path
 
 import numpy as np
 
-from trainbridge_ros.runner.pools import BLAS_THREAD_VARS
-
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE_COMMIT = "035eb5a"  # the last commit before issue 11's core changes (dense inverse columns)
 ROUND_START_COMMIT = "8fece5f"  # the core before the per-row band solve and row-span products (paper-case baseline)
@@ -109,6 +107,8 @@ def measure_in(checkout: Path, n_cars: int, n_steps: int, with_static: bool = Tr
                rail_elements_per_bay: int | None = RAIL_ELEMENTS_PER_BAY) -> dict[str, float]:
     """measure() run by the trainbridge_ros of `checkout`, in a fresh interpreter with BLAS on one thread (so
     no idle BLAS thread spins beside the timed set-up and static reference)."""
+    from trainbridge_ros.runner.pools import BLAS_THREAD_VARS  # this checkout's: the child imports only measure()
+
     env = {**os.environ, **dict.fromkeys(BLAS_THREAD_VARS, "1"), "PYTHONPATH": str(checkout)}
     code = (f"import sys, json; sys.path.insert(0, {str(Path(__file__).parent)!r}); import bench_core as b; "
             f"print(json.dumps(b.measure({n_cars}, {n_steps}, {str(checkout / 'config' / 'single_span.yaml')!r}, "
