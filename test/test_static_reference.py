@@ -2,7 +2,7 @@
 
 The direct solve puts the whole train at every position, K u = F, and reads the deck: no influence lines, no
 reach, no chunks. Checked on the paper case at the shipped mesh and at the metrics' position step, and on a
-ten-car train, once in one chunk of wheels and once in many.
+ten-car train, once in one chunk of points and once in many.
 """
 
 import numpy as np
@@ -31,7 +31,10 @@ def assert_matches_direct(system, step: float) -> None:
     W, x_lead = direct_deck_deflection(system, step)
     assert np.max(np.abs(ref["envelope"] - W.max(axis=1))) <= 1e-12 * W.max()
     assert ref["max"] == pytest.approx(W.max(), rel=1e-12)
-    assert ref["lead_x"] == pytest.approx(x_lead[np.unravel_index(np.argmax(W), W.shape)[1]])
+    # the train position of the worst deflection: one where the direct solve attains it (the paper train's two
+    # bogies make near-ties, within round-off, between positions metres apart)
+    at = np.flatnonzero(np.isclose(x_lead, ref["lead_x"], rtol=0, atol=1e-9))
+    assert at.size == 1 and W[ref["node"], at[0]] == pytest.approx(W.max(), rel=1e-12)
 
 
 def test_paper_case_at_the_metrics_step_equals_direct_solve():
@@ -41,7 +44,7 @@ def test_paper_case_at_the_metrics_step_equals_direct_solve():
 
 @pytest.mark.parametrize("work_entries", [static.WORK_ENTRIES, 5_000])
 def test_long_train_in_one_or_many_chunks_equals_direct_solve(monkeypatch, work_entries):
-    """Ten cars on the baseline mesh; 5,000 entries split the 40 wheels into chunks of one or two."""
+    """Ten cars on the baseline mesh; 5,000 entries split each grid of points into chunks of a few hundred."""
     track = float(np.ceil((26.0 * 10 + 20.0) / 1.25) * 1.25)
     system = build_system(api.load("single_span", {"train.n_cars": 10, "track.approach_length_m": track,
                                                    "track.exit_length_m": track,

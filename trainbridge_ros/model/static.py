@@ -69,7 +69,38 @@ def initial_state(system: System) -> dict[str, np.ndarray]:
 
 
 INFLUENCE_TOL = 1e-18  # influence-line values below this fraction of the largest are treated as zero
-WORK_ENTRIES = 1_000_000  # (position, wheel) pairs x deck nodes evaluated together: bounds the work arrays (8 MB)
+WORK_ENTRIES = 1_000_000  # points x deck nodes of influence lines evaluated together: bounds the work arrays (8 MB)
+SAME_POINT_ULPS = 16  # wheel offsets within this many ulps of a whole number of steps apart share their points
+
+
+def influence_at(system: System, Z: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(len(x), n_deck) influence lines at running-beam points x: N(x) Z, the shape values as one sparse
+    matrix of four entries a row (Z: (n_dof + 1, n_deck), its last row zero for constrained DOFs)."""
+    n_dof = system.structure.n_dof
+    wd, shapes = point_shapes(system, x)
+    N = sp.csr_matrix((shapes.ravel(), np.where(wd >= 0, wd, n_dof).ravel(), np.arange(0, wd.size + 1, 4)),
+                      shape=(len(x), n_dof + 1))
+    return N @ Z
+
+
+def shared_grids(offsets: np.ndarray, step: float, tol: float) -> list[tuple[float, list[int], list[int]]]:
+    """Classes of wheels that stand on one grid of points: (reference offset, wheels, shifts), wheel w at lead
+    position i standing at the grid's point i + shift (its offset is the reference + shift steps, within tol [m]).
+
+    The shipped cars' axle spacings are whole multiples of the position step, so a train has one class per
+    residue of its car length (two at the default 0.02 m step), however many cars.
+    """
+    classes: list[tuple[float, list[int], list[int]]] = []
+    for w, offset in enumerate(offsets):
+        for reference, wheels, shifts in classes:
+            k = round((offset - reference) / step)
+            if abs(offset - reference - k * step) <= tol:
+                wheels.append(w)
+                shifts.append(k)
+                break
+        else:
+            classes.append((float(offset), [w], [0]))
+    return classes
 
 
 def static_reference(system: System, step: float) -> dict[str, np.ndarray | float]:
@@ -79,9 +110,10 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
     By reciprocity the deflection of deck node k under the train is sum_w P_w I_k(x_w), with the
     influence line I_k(x) = N(x) K^-1 e_k: one solve per deck node, then every wheel only over the
     positions where it stands within the influence lines' reach (they decay away from the bridge), so
-    the cost grows with the train, not with the train squared. The shape values of a few wheels' pairs
-    form one sparse matrix (four entries a row) applied to the influence lines at once, and each wheel's
-    run of positions is added as one slice, the wheels in order.
+    the cost grows with the train, not with the train squared. Wheels a whole number of steps apart stand
+    on the same points: the influence lines are evaluated once on each class's grid (shared_grids) and each
+    wheel adds its shifted slice (the points agree to a few ulps of the coordinates: results equal to
+    round-off).
     """
     st, veh = system.structure, system.vehicle
     x_lead = np.arange(st.bridge_start, st.bridge_end + veh.length + step, step)
@@ -95,25 +127,25 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
     run_x = st.run_x
     x_lo = run_x[max(inside.min() - 1, 0)]
     x_hi = run_x[min(inside.max() + 1, len(run_x) - 1)]
-    # each wheel's positions inside the reach: a contiguous run, taken a few wheels at a time so the work
-    # arrays stay small however long the train
+    # each wheel's positions inside the reach: a contiguous run
     first = np.searchsorted(x_lead, x_lo - veh.wheel_offsets, side="left")
     counts = np.maximum(np.searchsorted(x_lead, x_hi - veh.wheel_offsets, side="right") - first, 0)
     W = np.zeros((len(x_lead), len(dofs)))  # (n_positions, n_deck)
-    pairs_per_chunk = WORK_ENTRIES // max(len(dofs), 4)
-    per_chunk = max(1, pairs_per_chunk // max(int(counts.max(initial=0)), 1))
-    for start in range(0, veh.n_wheels, per_chunk):
-        wheels = np.arange(start, min(start + per_chunk, veh.n_wheels))
-        c = counts[wheels]
-        ends = np.cumsum(c)
-        wheel = np.repeat(wheels, c)
-        pos = np.arange(ends[-1]) - np.repeat(ends - c, c) + np.repeat(first[wheels], c)
-        wd, shapes = point_shapes(system, x_lead[pos] + veh.wheel_offsets[wheel])
-        N = sp.csr_matrix((shapes.ravel(), np.where(wd >= 0, wd, st.n_dof).ravel(), np.arange(0, wd.size + 1, 4)),
-                          shape=(len(pos), st.n_dof + 1))
-        contrib = (N @ Z) * veh.static_loads[wheel, None]
-        for k, w in enumerate(wheels):
-            W[first[w]:first[w] + c[k]] += contrib[ends[k] - c[k]:ends[k]]
+    tol = SAME_POINT_ULPS * np.spacing(max(np.abs(run_x).max(), np.abs(veh.wheel_offsets).max(initial=0.0)))
+    points_per_chunk = max(1, WORK_ENTRIES // max(len(dofs), 1))
+    for offset, wheels, shifts in shared_grids(veh.wheel_offsets, step, tol):
+        runs = [(w, k) for w, k in zip(wheels, shifts, strict=True) if counts[w] > 0]
+        if not runs:
+            continue
+        lo = min(first[w] + k for w, k in runs)
+        hi = max(first[w] + k + counts[w] for w, k in runs)
+        for start in range(lo, hi, points_per_chunk):  # a chunk of the grid at a time, however long the train
+            stop = min(hi, start + points_per_chunk)
+            lines = influence_at(system, Z, st.bridge_start + step * np.arange(start, stop) + offset)
+            for w, k in runs:
+                a, b = max(first[w] + k, start), min(first[w] + k + counts[w], stop)
+                if a < b:
+                    W[a - k:b - k] += lines[a - start:b - start] * veh.static_loads[w]
     W = W.T  # (n_deck, n_positions)
     node, pos = np.unravel_index(np.argmax(W), W.shape)
     return {"envelope": W.max(axis=1), "max": float(W[node, pos]), "node": int(node),
