@@ -110,6 +110,7 @@ class VehicleOperators(NamedTuple):
     """
 
     inverse: np.ndarray  # (n_v, 2 inverse_band + 1)
+    inverse_t: np.ndarray  # (2 inverse_band + 1, n_v) its transpose, contiguous over the rows (vehicle_predict)
     inverse_band: int
     mass: Csr
     damping: Csr
@@ -708,7 +709,7 @@ def vehicle_predict(c: Coefficients, ops: VehicleOperators, s: VehicleState, wor
     """z_lin = A_v^-1 b_v: the vehicle's next displacement if the new contact forces were zero."""
     c0, c1, c2, c3, c4, c5, alpha = c.c0, c.c1, c.c2, c.c3, c.c4, c.c5, c.alpha
     ap = 1.0 + alpha
-    z, zd, zdd, inv = s.z, s.zd, s.zdd, ops.inverse
+    z, zd, zdd = s.z, s.zd, s.zdd
     nv, w = z.size, ops.inverse_band
     zs, zc, zk, bv = work[0], work[1], work[2], work[3]
     for k in range(nv):
@@ -723,12 +724,13 @@ def vehicle_predict(c: Coefficients, ops: VehicleOperators, s: VehicleState, wor
         csr_matvec_add(ops.stiffness, zk, bv)
         for i in range(ops.wheel_dofs.size):
             bv[ops.wheel_dofs[i]] += c.alpha * s.P[i]
-    # z_lin[r] = sum over k of inv[r, w + k - r] bv[k], in the order of k; the offsets k - r outermost, so the
+    # z_lin[r] = sum over k of inverse[r, w + k - r] bv[k], in the order of k; the offsets k - r outermost, so the
     # rows' sums are independent chains
     z_lin[:] = 0.0
     for m in range(-w, w + 1):
+        diagonal = ops.inverse_t[w + m]
         for r in range(max(0, -m), min(nv, nv - m)):
-            z_lin[r] += inv[r, w + m] * bv[r + m]
+            z_lin[r] += diagonal[r] * bv[r + m]
 
 
 @nb.njit(cache=True)

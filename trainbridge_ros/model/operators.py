@@ -186,7 +186,8 @@ class VehicleOps:
         """The kernels' view, with the wheel flexibility in centred band storage of half-width `band`."""
         veh = self.veh
         return core.VehicleOperators(
-            inverse=self.inverse, inverse_band=self.inverse_band, mass=csr_parts(veh.M),
+            inverse=self.inverse, inverse_t=np.ascontiguousarray(self.inverse.T),
+            inverse_band=self.inverse_band, mass=csr_parts(veh.M),
             damping=csr_parts(veh.C), stiffness=csr_parts(veh.K),
             gravity=np.ascontiguousarray(veh.f_gravity, dtype=float), wheel_dofs=self.wheel_dofs,
             body_dofs=self.body_dofs, flexibility=centred_band(self.wheel_flexibility, band))
