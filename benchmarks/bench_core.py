@@ -76,7 +76,7 @@ def measure(n_cars: int, n_steps: int, config: str, with_static: bool = True,
     system = build_system(sc)
     CoupledStepper(system).advance(10, allocate(system, 10), 0, 1)  # compile / load the cache
     step_cpu, setups = [], []
-    for _ in range(REPEATS if n_cars <= 20 else 2):
+    for _ in range(REPEATS):
         t0 = time.process_time()
         stepper = CoupledStepper(system)
         setups.append(time.process_time() - t0)
