@@ -57,17 +57,12 @@ class Csr(NamedTuple):
 
 class RowSpanPair(NamedTuple):
     """Two sparse matrices (mass, damping) stored row by row over one span of columns: row i holds columns
-    start[i] .. start[i] + length[i] - 1, densely (a band of varying width: no column indices to gather).
+    start[i] .. start[i] + length[i] - 1, densely (a band of varying width: no column indices to gather)."""
 
-    The open track repeats node after node, so few rows differ: each distinct row is stored once (data_a[row[i]]
-    is row i of A), and the operators read per step stay in cache.
-    """
-
-    data_a: np.ndarray  # (n_distinct, max length)
+    data_a: np.ndarray  # (n, max length)
     data_b: np.ndarray
     start: np.ndarray  # (n,)
     length: np.ndarray  # (n,)
-    row: np.ndarray  # (n,) the distinct row of each row
 
 
 class StructureOperators(NamedTuple):
@@ -297,7 +292,7 @@ def band_solve_fixed(rows: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
 def no_products() -> RowSpanPair:
     """An empty RowSpanPair: band_forward_fixed adds nothing to the right-hand side."""
     none = np.zeros(0, dtype=np.int64)
-    return RowSpanPair(np.zeros((0, 1)), np.zeros((0, 1)), none, none, none)
+    return RowSpanPair(np.zeros((0, 1)), np.zeros((0, 1)), none, none)
 
 
 @nb.njit(cache=True)
@@ -357,7 +352,7 @@ def csr_matvec_add(m: Csr, x: np.ndarray, y: np.ndarray) -> None:
 def span_row(m: RowSpanPair, x: np.ndarray, y: np.ndarray, i: int) -> float:
     """(A x + B y)_i for the two matrices of a RowSpanPair, summed in column order."""
     lo, hi = m.start[i], m.start[i] + m.length[i]
-    a, b, xs, ys = m.data_a[m.row[i]], m.data_b[m.row[i]], x[lo:hi], y[lo:hi]
+    a, b, xs, ys = m.data_a[i], m.data_b[i], x[lo:hi], y[lo:hi]
     s = 0.0
     for k in range(hi - lo):
         s += a[k] * xs[k] + b[k] * ys[k]

@@ -31,8 +31,7 @@ def csr_parts(A: sp.spmatrix | np.ndarray) -> core.Csr:
 
 
 def shared_row_spans(A: sp.spmatrix, B: sp.spmatrix) -> core.RowSpanPair:
-    """A and B row by row over the span of columns either has a nonzero in (zeros inside the span kept), each
-    distinct pair of rows once (rows of equal values and length share one, wherever they start)."""
+    """A and B row by row over the span of columns either has a nonzero in (zeros inside the span kept)."""
     a, b = sp.csr_matrix(A), sp.csr_matrix(B)
     pattern = sp.csr_matrix((abs(a) + abs(b)) != 0)
     n = pattern.shape[0]
@@ -48,9 +47,7 @@ def shared_row_spans(A: sp.spmatrix, B: sp.spmatrix) -> core.RowSpanPair:
     row_ids = np.broadcast_to(np.arange(n)[:, None], cols.shape)
     data_a = np.where(inside, np.asarray(a[row_ids.ravel(), cols.ravel()]).reshape(cols.shape), 0.0)
     data_b = np.where(inside, np.asarray(b[row_ids.ravel(), cols.ravel()]).reshape(cols.shape), 0.0)
-    distinct, row = np.unique(np.concatenate([data_a, data_b], axis=1), axis=0, return_inverse=True)
-    return core.RowSpanPair(np.ascontiguousarray(distinct[:, :width]), np.ascontiguousarray(distinct[:, width:]),
-                            start, length, row.reshape(-1).astype(np.int64))
+    return core.RowSpanPair(np.ascontiguousarray(data_a), np.ascontiguousarray(data_b), start, length)
 
 
 def row_layout(upper: np.ndarray) -> np.ndarray:
