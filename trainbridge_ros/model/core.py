@@ -76,10 +76,6 @@ class StructureOperators(NamedTuple):
 
     factor: np.ndarray
     factor_width: np.ndarray  # (n,) last nonzero m of each row of a row-layout factor (band_solve_rows)
-    # a fixed-band factor's distinct rows (most repeat bit for bit along the open track) and each row's one;
-    # the step kernels read these (factor itself stays whole for the general solvers), else both empty
-    factor_rows: np.ndarray  # (n_distinct, BAND + 1)
-    factor_row: np.ndarray  # (n,) factor[j] == factor_rows[factor_row[j]]
     dinv: np.ndarray
     mass_damping: RowSpanPair
     stiffness: Csr
@@ -235,38 +231,27 @@ def band_solve(cb: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
 
 
 @nb.njit(cache=True)
-def band_forward_fixed(rows: np.ndarray, row_of: np.ndarray, dinv: np.ndarray, y: np.ndarray, rhs: RowSpanPair,
-                       x: np.ndarray, xv: np.ndarray) -> None:
-    """Forward sweep of band_solve_fixed, y <- U^-T y (row j of U: rows[row_of[j]]); with rhs of n rows,
-    y_i += (A x + B xv)_i (span_row) first, each just before the sweep reads it, so those products fill the
-    sweep's latency (one pass).
+def band_solve_fixed(rows: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
+    """band_solve for half-bandwidth BAND = 5, the entries still to come carried in registers.
 
-    The next five entries are carried in locals, each updated in the same order as in band_solve: that takes
-    the store-to-load round trip off the chain from one row to the next.
+    rows[j, m] = U[j, j + m] (m = 0..BAND), zero past the end; y has BAND zero entries after the n unknowns.
+    Each y is updated in the same order as in band_solve; keeping the next five in locals instead of y takes
+    the store-to-load round trip off the chain from one row to the next (about 1.3x).
     """
-    n, n_rhs = dinv.size, rhs.start.size
-    for i in range(min(BAND, n_rhs)):
-        y[i] += span_row(rhs, x, xv, i)
+    n = dinv.size
     t1, t2, t3, t4, t5 = y[0], y[1], y[2], y[3], y[4]  # y[j .. j + 4] with every update of rows before j
     for j in range(n):
-        if j + BAND < n_rhs:
-            y[j + BAND] += span_row(rhs, x, xv, j + BAND)
         yj = t1 * dinv[j]
         y[j] = yj
-        r = rows[row_of[j]]
+        r = rows[j]
         t1 = t2 - r[1] * yj
         t2 = t3 - r[2] * yj
         t3 = t4 - r[3] * yj
         t4 = t5 - r[4] * yj
         t5 = y[j + 5] - r[5] * yj
-
-
-@nb.njit(cache=True)
-def band_backward_fixed(rows: np.ndarray, row_of: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
-    """Backward sweep of band_solve_fixed, y <- U^-1 y, the last five results carried in locals."""
     x1, x2, x3, x4, x5 = 0.0, 0.0, 0.0, 0.0, 0.0  # x[j + 1 .. j + 5], zero past the end
-    for j in range(dinv.size - 1, -1, -1):
-        r = rows[row_of[j]]
+    for j in range(n - 1, -1, -1):
+        r = rows[j]
         s = y[j] - r[5] * x5
         s -= r[4] * x4
         s -= r[3] * x3
@@ -275,24 +260,6 @@ def band_backward_fixed(rows: np.ndarray, row_of: np.ndarray, dinv: np.ndarray, 
         xj = s * dinv[j]
         y[j] = xj
         x1, x2, x3, x4, x5 = xj, x1, x2, x3, x4
-
-
-@nb.njit(cache=True)
-def band_solve_fixed(rows: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
-    """band_solve for half-bandwidth BAND = 5 in row layout (about 1.3x band_solve's sweeps).
-
-    rows[j, m] = U[j, j + m] (m = 0..BAND), zero past the end; y has BAND zero entries after the n unknowns.
-    """
-    every_row = np.arange(dinv.size)
-    band_forward_fixed(rows, every_row, dinv, y, no_products(), y, y)
-    band_backward_fixed(rows, every_row, dinv, y)
-
-
-@nb.njit(cache=True)
-def no_products() -> RowSpanPair:
-    """An empty RowSpanPair: band_forward_fixed adds nothing to the right-hand side."""
-    none = np.zeros(0, dtype=np.int64)
-    return RowSpanPair(np.zeros((0, 1)), np.zeros((0, 1)), none, none)
 
 
 @nb.njit(cache=True)
@@ -318,19 +285,12 @@ def band_solve_rows(rows: np.ndarray, width: np.ndarray, dinv: np.ndarray, y: np
 
 
 @nb.njit(cache=True)
-def fixed_layout(ops: StructureOperators) -> bool:
-    """The factor is in row layout with half-bandwidth BAND (band_solve_fixed, factor_rows)."""
-    return ops.factor.shape[0] == ops.dinv.size and ops.factor.shape[1] == BAND + 1
-
-
-@nb.njit(cache=True)
 def structure_solve(ops: StructureOperators, y: np.ndarray) -> None:
     """A^-1 y in place with whichever layout the factor has (y padded with ROW_BAND_MAX trailing zeros)."""
     factor, dinv = ops.factor, ops.dinv
     # row layout (n, w + 1) with w <= ROW_BAND_MAX; scipy's upper layout (w + 1, n) is only kept for wider w
-    if fixed_layout(ops):
-        band_forward_fixed(ops.factor_rows, ops.factor_row, dinv, y, no_products(), y, y)
-        band_backward_fixed(ops.factor_rows, ops.factor_row, dinv, y)
+    if factor.shape[0] == dinv.size and factor.shape[1] == BAND + 1:
+        band_solve_fixed(factor, dinv, y)
     elif factor.shape[0] == dinv.size and factor.shape[1] <= ROW_BAND_MAX + 1:
         band_solve_rows(factor, ops.factor_width, dinv, y)
     else:
@@ -349,21 +309,15 @@ def csr_matvec_add(m: Csr, x: np.ndarray, y: np.ndarray) -> None:
 
 
 @nb.njit(cache=True)
-def span_row(m: RowSpanPair, x: np.ndarray, y: np.ndarray, i: int) -> float:
-    """(A x + B y)_i for the two matrices of a RowSpanPair, summed in column order."""
-    lo, hi = m.start[i], m.start[i] + m.length[i]
-    a, b, xs, ys = m.data_a[i], m.data_b[i], x[lo:hi], y[lo:hi]
-    s = 0.0
-    for k in range(hi - lo):
-        s += a[k] * xs[k] + b[k] * ys[k]
-    return s
-
-
-@nb.njit(cache=True)
 def span_matvec2_add(m: RowSpanPair, x: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
     """out += A x + B y for the two matrices of a RowSpanPair (contiguous reads: about 1.6x CSR here)."""
     for i in range(m.start.size):
-        out[i] += span_row(m, x, y, i)
+        lo, hi = m.start[i], m.start[i] + m.length[i]
+        a, b, xs, ys = m.data_a[i], m.data_b[i], x[lo:hi], y[lo:hi]
+        s = 0.0
+        for k in range(hi - lo):
+            s += a[k] * xs[k] + b[k] * ys[k]
+        out[i] += s
 
 
 @nb.njit(cache=True)
@@ -583,10 +537,6 @@ def structure_predict(c: Coefficients, ops: StructureOperators, s: StructureStat
         ws[k] = c0 * u[k] + c2 * v[k] + c3 * a[k]
         wc[k] = ap * (c1 * u[k] + c4 * v[k] + c5 * a[k]) + alpha * v[k]
         u_lin[k] = 0.0
-    if alpha == 0.0 and fixed_layout(ops):  # nothing but M and C in b: summed within the forward sweep
-        band_forward_fixed(ops.factor_rows, ops.factor_row, ops.dinv, u_lin, ops.mass_damping, ws, wc)
-        band_backward_fixed(ops.factor_rows, ops.factor_row, ops.dinv, u_lin)
-        return
     span_matvec2_add(ops.mass_damping, ws, wc, u_lin)
     if alpha != 0.0:
         for k in range(n):

@@ -133,17 +133,12 @@ class StructureOps:
         # the factor as the core's step kernels take it: row layout unless the band is wider than the core keeps
         self.cb = row_layout(self.upper) if self.upper.shape[0] - 1 <= core.ROW_BAND_MAX else self.upper
         self.run_dofs = st.run_dofs.astype(np.int64)
-        factor_rows, factor_row = np.zeros((0, core.BAND + 1)), np.zeros(0, np.int64)
-        if self.cb.shape == (st.n_dof, core.BAND + 1):  # band_solve_fixed's layout: each distinct row once
-            factor_rows, factor_row = np.unique(self.cb, axis=0, return_inverse=True)
-            factor_row = factor_row.reshape(-1).astype(np.int64)
         window_cols, self.window = inverse_window(ab, self.run_dofs.ravel())
         distinct_rows, row_of = np.unique(window_cols, axis=0, return_inverse=True)
         check_element_spread(self.run_dofs)
         pad = core.INVERSE_PAD
         self.operators = core.StructureOperators(
             factor=self.cb, factor_width=row_widths(self.cb) if self.cb is not self.upper else np.zeros(0, np.int64),
-            factor_rows=factor_rows, factor_row=factor_row,
             dinv=self.dinv, mass_damping=shared_row_spans(st.M, st.C), stiffness=csr_parts(st.K),
             run_x=np.ascontiguousarray(st.run_x, dtype=float), run_dofs=self.run_dofs,
             interior_flexibility=np.ascontiguousarray(st.run_interior_flexibility, dtype=float),
