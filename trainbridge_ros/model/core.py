@@ -28,6 +28,9 @@ BAND = 5  # half-bandwidth of the track+deck matrices as assembled (Rayleigh dam
 # widest half-bandwidth kept in row layout (band_solve_rows); wider factors (modal deck damping couples every
 # deck DOF) keep scipy's upper layout. Also the zero padding the structure's work vectors carry.
 ROW_BAND_MAX = 24
+# zero entries either side of each distinct row of the structure's inverse window: one element's DOFs lie within
+# this many of each other, so structure_correct can read a wheel's four rows over one common span
+INVERSE_PAD = 8
 
 
 class Coefficients(NamedTuple):
@@ -80,6 +83,11 @@ class StructureOperators(NamedTuple):
     run_dofs: np.ndarray  # (n_run, 2) global DOF of (w, theta), -1 if constrained
     interior_flexibility: np.ndarray  # (n_run - 1,) l^3 / (3 EI) of each running-beam element [m/N], 0: off
     inverse_window: np.ndarray  # (2 n_run, 2 window + 1)
+    # the distinct rows of inverse_window (the open track repeats bay after bay: most rows are equal bit for bit)
+    # and the one of each running-beam local DOF; the step kernels read these, so the rows the wheels use stay
+    # in cache
+    inverse_rows: np.ndarray  # (n_distinct, INVERSE_PAD + 2 window + 1 + INVERSE_PAD), zero padded
+    inverse_row: np.ndarray  # (2 n_run,) inverse_window[r] == inverse_rows[inverse_row[r], INVERSE_PAD:-INVERSE_PAD]
     window: int
     deck_w_dofs: np.ndarray  # (n_deck,) recorded deflection DOFs
     deck_dofs: np.ndarray  # (n_deck, 2) (w, theta) DOFs published by the bridge partition
@@ -93,6 +101,7 @@ class VehicleOperators(NamedTuple):
     """
 
     inverse: np.ndarray  # (n_v, 2 inverse_band + 1)
+    inverse_t: np.ndarray  # (2 inverse_band + 1, n_v) its transpose, contiguous over the rows (vehicle_predict)
     inverse_band: int
     mass: Csr
     damping: Csr
@@ -137,6 +146,21 @@ class ContactWork(NamedTuple):
 
     J: np.ndarray  # (n_w, 2 band + 1) Newton matrix, factorised in place
     R: np.ndarray  # residual, then the Newton update
+    delta: np.ndarray  # (n_w,) penetrations
+    slope: np.ndarray  # (n_w,) dP/d(delta) of each wheel
+    QT: np.ndarray  # (2 band + 1, n_w) QT[band + m, i] = Q[i, band + m]: contiguous over the wheels
+
+
+class PairBlocks(NamedTuple):
+    """The structure's inverse at the element DOFs of every wheel pair in the contact band, gathered when either
+    wheel enters a new element and reused while both stay (a wheel crosses an element in about a hundred steps):
+    the gathers from the inverse window are then rare, and the per-step product reads 128 bytes per pair."""
+
+    G: np.ndarray  # (n_w, 4, 4, band + 1) G[i, p, q, j - i] = A^-1[g_ip, g_jq], 0 beyond the window or constrained
+    element: np.ndarray  # (n_w,) loc[i, 4] (twice the element index) when wheel i's blocks were gathered, -1: none
+    moved: np.ndarray  # (n_w,) work: wheel i has entered another element since
+    gij: np.ndarray  # (band + 1,) work: the sums of one wheel's pairs
+    shape_t: np.ndarray  # (4, n_w) work: the shape values, transposed (contiguous over the wheels)
 
 
 class StepWork(NamedTuple):
@@ -148,6 +172,7 @@ class StepWork(NamedTuple):
     shp: np.ndarray
     flex: np.ndarray  # (n_w,) element-interior flexibility under every wheel at this step [m/N]
     Q: np.ndarray  # (n_w, 2 band + 1) one-step flexibility at the wheels
+    blocks: PairBlocks  # the inverse entries Q is built from (structure_flexibility)
     contact: ContactWork
     d: np.ndarray  # (n_w,) gaps
     r: np.ndarray  # (n_w,) rail under the wheels
@@ -207,21 +232,34 @@ def band_solve(cb: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
 
 @nb.njit(cache=True)
 def band_solve_fixed(rows: np.ndarray, dinv: np.ndarray, y: np.ndarray) -> None:
-    """band_solve for half-bandwidth BAND, with a trip count LLVM can unroll (about 30 % faster).
+    """band_solve for half-bandwidth BAND = 5, the entries still to come carried in registers.
 
     rows[j, m] = U[j, j + m] (m = 0..BAND), zero past the end; y has BAND zero entries after the n unknowns.
+    Each y is updated in the same order as in band_solve; keeping the next five in locals instead of y takes
+    the store-to-load round trip off the chain from one row to the next (about 1.3x).
     """
     n = dinv.size
+    t1, t2, t3, t4, t5 = y[0], y[1], y[2], y[3], y[4]  # y[j .. j + 4] with every update of rows before j
     for j in range(n):
-        yj = y[j] * dinv[j]
+        yj = t1 * dinv[j]
         y[j] = yj
-        for m in range(1, BAND + 1):
-            y[j + m] -= rows[j, m] * yj
+        r = rows[j]
+        t1 = t2 - r[1] * yj
+        t2 = t3 - r[2] * yj
+        t3 = t4 - r[3] * yj
+        t4 = t5 - r[4] * yj
+        t5 = y[j + 5] - r[5] * yj
+    x1, x2, x3, x4, x5 = 0.0, 0.0, 0.0, 0.0, 0.0  # x[j + 1 .. j + 5], zero past the end
     for j in range(n - 1, -1, -1):
-        s = y[j]
-        for m in range(BAND, 0, -1):  # the term of y[j + 1], just computed, last: a short dependent chain
-            s -= rows[j, m] * y[j + m]
-        y[j] = s * dinv[j]
+        r = rows[j]
+        s = y[j] - r[5] * x5
+        s -= r[4] * x4
+        s -= r[3] * x3
+        s -= r[2] * x2
+        s -= r[1] * x1  # the term of x[j + 1], just computed, last: a short dependent chain
+        xj = s * dinv[j]
+        y[j] = xj
+        x1, x2, x3, x4, x5 = xj, x1, x2, x3, x4
 
 
 @nb.njit(cache=True)
@@ -290,13 +328,19 @@ def band_lu_solve(J: np.ndarray, band: int, x: np.ndarray) -> None:
     semi-definite) the leading minors are those of the SPD I + D^1/2 Q D^1/2, so every pivot is >= 1.
     """
     n = x.size
+    pivot_row = np.empty(band)  # J[k, k + 1 .. top - 1], copied: the row updates then read another array
     for k in range(n):
         piv = 1.0 / J[k, band]
-        for i in range(k + 1, min(n, k + band + 1)):
+        top = min(n, k + band + 1)
+        width = top - k - 1
+        for m in range(width):
+            pivot_row[m] = J[k, band + 1 + m]
+        for i in range(k + 1, top):
             factor = J[i, band + k - i] * piv
             if factor != 0.0:
-                for j in range(k + 1, min(n, k + band + 1)):
-                    J[i, band + j - i] -= factor * J[k, band + j - k]
+                base = band + k + 1 - i
+                for m in range(width):
+                    J[i, base + m] -= factor * pivot_row[m]
                 x[i] -= factor * x[k]
     for k in range(n - 1, -1, -1):
         s = x[k]
@@ -426,22 +470,30 @@ def solve_contact(wheels: Wheels, d: np.ndarray, Q: np.ndarray, P: np.ndarray, w
     """
     nw, b = d.size, wheels.band
     kind, coef, tension, tol = wheels.kind, wheels.coefficient, wheels.tension, wheels.tol
-    J, R = w.J, w.R
+    J, R, delta, slope, QT = w.J, w.R, w.delta, w.slope, w.QT
+    for i in range(nw):
+        for k in range(2 * b + 1):
+            QT[k, i] = Q[i, k]
     for it in range(MAX_NEWTON):
+        # delta = d - Q P, each wheel's terms subtracted in the order of j; the offsets j - i outermost, so
+        # the wheels' sums are independent chains over contiguous rows of QT
+        delta[:] = d
+        for m in range(-b, b + 1):
+            q = QT[b + m]
+            for i in range(max(0, -m), min(nw, nw - m)):
+                delta[i] -= q[i] * P[i + m]
         res = 0.0
         for i in range(nw):
-            lo, hi = max(0, i - b), min(nw, i + b + 1)
-            delta = d[i]
-            for j in range(lo, hi):
-                delta -= Q[i, b + j - i] * P[j]
-            f, df = contact_force(kind, coef, tension, delta)
+            f, slope[i] = contact_force(kind, coef, tension, delta[i])
             R[i] = P[i] - f
             res = max(res, abs(R[i]))
-            for j in range(lo, hi):
-                J[i, b + j - i] = df * Q[i, b + j - i]
-            J[i, b] += 1.0
         if res < tol:  # force residual [N] small enough: the last update converged
             return it
+        for i in range(nw):  # whole rows: the entries beyond the matrix's corners are never read
+            row, q_row, f = J[i], Q[i], slope[i]
+            for k in range(2 * b + 1):
+                row[k] = f * q_row[k]
+            row[b] += 1.0
         band_lu_solve(J, b, R)
         for i in range(nw):
             P[i] -= R[i]
@@ -465,7 +517,8 @@ def contact_step(wheels: Wheels, d: np.ndarray, Q: np.ndarray, P: np.ndarray, p_
 @nb.njit(cache=True)
 def contact_work(n_wheels: int, band: int) -> ContactWork:
     """Work arrays of solve_contact."""
-    return ContactWork(np.zeros((n_wheels, 2 * band + 1)), np.empty(n_wheels))
+    return ContactWork(np.zeros((n_wheels, 2 * band + 1)), np.empty(n_wheels), np.empty(n_wheels),
+                       np.empty(n_wheels), np.zeros((2 * band + 1, n_wheels)))
 
 
 # --- structure step ------------------------------------------------------------------------------------
@@ -498,52 +551,93 @@ def structure_predict(c: Coefficients, ops: StructureOperators, s: StructureStat
 
 
 @nb.njit(cache=True)
+def gather_pair_block(ops: StructureOperators, loc: np.ndarray, i: int, j: int, G: np.ndarray) -> None:
+    """G[p, q, j - i] = A^-1[g_ip, g_jq] from the inverse window (0 where constrained or beyond the window)."""
+    w, rows, row = ops.window, ops.inverse_rows, ops.inverse_row
+    G[:, :, j - i] = 0.0
+    # an element's four DOFs lie within 6 of its first entry (consecutive running-beam nodes have at most one
+    # deck node between them; a constrained first DOF is -1): all pairs beyond the window
+    if abs(loc[i, 0] - loc[j, 0]) > w + 16:
+        return
+    for p in range(4):
+        gp = loc[i, p]
+        if gp < 0:
+            continue
+        for q in range(4):
+            gq = loc[j, q]
+            if gq >= 0 and abs(gp - gq) <= w:
+                G[p, q, j - i] = rows[row[loc[j, 4 + q]], INVERSE_PAD + gp - gq + w]
+
+
+@nb.njit(cache=True)
 def structure_flexibility(ops: StructureOperators, loc: np.ndarray, shp: np.ndarray, flex: np.ndarray, ap: float,
-                          band: int, Q: np.ndarray) -> None:
+                          band: int, blocks: PairBlocks, Q: np.ndarray) -> None:
     """Q[i, band + j - i] = (1 + alpha) N_i A^-1 N_j^T + flex_i [i = j]: rail under wheel i per newton at
-    wheel j, this step (flex: the element-interior part, see interior_flexibilities)."""
-    nw, w, inv = loc.shape[0], ops.window, ops.inverse_window
+    wheel j, this step (flex: the element-interior part, see interior_flexibilities). The A^-1 blocks of the
+    pairs whose wheels changed element are gathered anew (blocks.element -1: all)."""
+    nw, element, moved, gij, shape_t = loc.shape[0], blocks.element, blocks.moved, blocks.gij, blocks.shape_t
     for i in range(nw):
-        for j in range(i, min(nw, i + band + 1)):
-            gij = 0.0
-            # an element's four DOFs lie within 6 of its first entry (consecutive running-beam nodes have at
-            # most one deck node between them; a constrained first DOF is -1): all pairs beyond the window
-            if abs(loc[i, 0] - loc[j, 0]) > w + 16:
-                Q[i, band + j - i] = 0.0
-                Q[j, band + i - j] = 0.0
-                continue
-            for p in range(4):
-                gp = loc[i, p]
-                if gp < 0:
-                    continue
-                for q in range(4):
-                    gq = loc[j, q]
-                    if gq >= 0 and abs(gp - gq) <= w:
-                        gij += shp[i, p] * inv[loc[j, 4 + q], gp - gq + w] * shp[j, q]
-            Q[i, band + j - i] = ap * gij
-            Q[j, band + i - j] = ap * gij
+        moved[i] = loc[i, 4] != element[i]
+        element[i] = loc[i, 4]
+        for q in range(4):
+            shape_t[q, i] = shp[i, q]
+    for i in range(nw):
+        n_pairs = min(nw, i + band + 1) - i
+        G = blocks.G[i]
+        for m in range(n_pairs):
+            if moved[i] or moved[i + m]:
+                gather_pair_block(ops, loc, i, i + m, G)
+            gij[m] = 0.0
+        # the pairs of wheel i summed side by side (independent chains), each in the order p, q
+        for p in range(4):
+            for q in range(4):
+                sp, g, sq = shp[i, p], G[p, q], shape_t[q, i:]
+                for m in range(n_pairs):
+                    gij[m] += sp * g[m] * sq[m]
+        for m in range(n_pairs):
+            Q[i, band + m] = ap * gij[m]
+            Q[i + m, band - m] = ap * gij[m]
         Q[i, band] += flex[i]
+
+
+@nb.njit(cache=True)
+def wheel_column(ops: StructureOperators, loc: np.ndarray, i: int, q: int, g_lo: int, lo: int) -> np.ndarray:
+    """A^-1 e_g for DOF q of wheel i's element, g = loc[i, q], as a view from global entry lo (zero padding
+    beyond the window; a constrained DOF's row is zero throughout, so it is placed at g_lo, the element's first
+    free DOF: it adds nothing wherever it stands)."""
+    g = loc[i, q] if loc[i, q] >= 0 else g_lo
+    return ops.inverse_rows[ops.inverse_row[loc[i, 4 + q]], INVERSE_PAD + ops.window - g + lo:]
 
 
 @nb.njit(cache=True)
 def structure_correct(c: Coefficients, ops: StructureOperators, loc: np.ndarray, shp: np.ndarray, P: np.ndarray,
                       u_lin: np.ndarray, s: StructureState) -> None:
     """Add the response to the contact forces, A^-1 (1 + alpha) N^T P from the inverse window (entries
-    beyond it are below round-off), and update u, v, a."""
+    beyond it are below round-off), and update u, v, a.
+
+    A wheel's four DOF columns are added in one pass over the span they cover together (the zero padding of
+    the rows stands in where a column's window ends), each entry summing them in DOF order.
+    """
     c0, c2, c3, gamma, dt = c.c0, c.c2, c.c3, c.gamma, c.dt
     ap = 1.0 + c.alpha
     u, v, a = s.u, s.v, s.a
-    n, w, inv = u.size, ops.window, ops.inverse_window
+    n, w = u.size, ops.window
     for i in range(P.size):
+        g_lo, g_hi = n, -1
         for q in range(4):
-            g = loc[i, q]
-            if g >= 0:
-                f = ap * shp[i, q] * P[i]
-                lo, hi = max(0, w - g), min(2 * w + 1, n - g + w)
-                src = inv[loc[i, 4 + q], lo:hi]
-                dst = u_lin[g - w + lo:g - w + hi]  # views with a zero base index: LLVM vectorises the axpy
-                for o in range(hi - lo):
-                    dst[o] += f * src[o]
+            if loc[i, q] >= 0:
+                g_lo, g_hi = min(g_lo, loc[i, q]), max(g_hi, loc[i, q])
+        if g_hi < 0:
+            continue
+        lo, hi = max(0, g_lo - w), min(n, g_hi + w + 1)
+        f0, f1, f2, f3 = (ap * shp[i, 0] * P[i], ap * shp[i, 1] * P[i], ap * shp[i, 2] * P[i],
+                          ap * shp[i, 3] * P[i])
+        # views from entry lo of each column: zero base indices, so LLVM vectorises the loop
+        s0, s1 = wheel_column(ops, loc, i, 0, g_lo, lo), wheel_column(ops, loc, i, 1, g_lo, lo)
+        s2, s3 = wheel_column(ops, loc, i, 2, g_lo, lo), wheel_column(ops, loc, i, 3, g_lo, lo)
+        dst = u_lin[lo:hi]
+        for o in range(hi - lo):
+            dst[o] = dst[o] + f0 * s0[o] + f1 * s1[o] + f2 * s2[o] + f3 * s3[o]
     for k in range(n):
         a_new = c0 * (u_lin[k] - u[k]) - c2 * v[k] - c3 * a[k]
         v[k] += dt * ((1 - gamma) * a[k] + gamma * a_new)
@@ -560,7 +654,7 @@ def vehicle_predict(c: Coefficients, ops: VehicleOperators, s: VehicleState, wor
     """z_lin = A_v^-1 b_v: the vehicle's next displacement if the new contact forces were zero."""
     c0, c1, c2, c3, c4, c5, alpha = c.c0, c.c1, c.c2, c.c3, c.c4, c.c5, c.alpha
     ap = 1.0 + alpha
-    z, zd, zdd, inv = s.z, s.zd, s.zdd, ops.inverse
+    z, zd, zdd = s.z, s.zd, s.zdd
     nv, w = z.size, ops.inverse_band
     zs, zc, zk, bv = work[0], work[1], work[2], work[3]
     for k in range(nv):
@@ -575,11 +669,13 @@ def vehicle_predict(c: Coefficients, ops: VehicleOperators, s: VehicleState, wor
         csr_matvec_add(ops.stiffness, zk, bv)
         for i in range(ops.wheel_dofs.size):
             bv[ops.wheel_dofs[i]] += c.alpha * s.P[i]
-    for r in range(nv):
-        acc = 0.0
-        for k in range(max(0, r - w), min(nv, r + w + 1)):
-            acc += inv[r, w + k - r] * bv[k]
-        z_lin[r] = acc
+    # z_lin[r] = sum over k of inverse[r, w + k - r] bv[k], in the order of k; the offsets k - r outermost, so the
+    # rows' sums are independent chains
+    z_lin[:] = 0.0
+    for m in range(-w, w + 1):
+        diagonal = ops.inverse_t[w + m]
+        for r in range(max(0, -m), min(nv, nv - m)):
+            z_lin[r] += diagonal[r] * bv[r + m]
 
 
 @nb.njit(cache=True)
@@ -613,11 +709,19 @@ def vehicle_correct(c: Coefficients, ops: VehicleOperators, z_lin: np.ndarray, s
 
 
 @nb.njit(cache=True)
+def pair_blocks(n_wheels: int, band: int) -> PairBlocks:
+    """An empty PairBlocks (nothing gathered yet)."""
+    return PairBlocks(np.zeros((n_wheels, 4, 4, band + 1)), np.full(n_wheels, -1, dtype=np.int64),
+                      np.zeros(n_wheels, dtype=np.bool_), np.zeros(band + 1), np.zeros((4, n_wheels)))
+
+
+@nb.njit(cache=True)
 def step_work(n_wheels: int, n: int, n_v: int, band: int) -> StepWork:
     """Work arrays for n_wheels wheels, n structure and n_v vehicle DOFs (no element guess yet: -1)."""
     return StepWork(np.full((n_wheels, 8), -1, dtype=np.int64), np.empty((n_wheels, 4)),
                     np.full((n_wheels, 8), -1, dtype=np.int64), np.empty((n_wheels, 4)), np.zeros(n_wheels),
-                    np.zeros((n_wheels, 2 * band + 1)), contact_work(n_wheels, band), np.empty(n_wheels),
+                    np.zeros((n_wheels, 2 * band + 1)), pair_blocks(n_wheels, band), contact_work(n_wheels, band),
+                    np.empty(n_wheels),
                     np.empty(n_wheels), np.empty((3, n)), np.empty((4, n_v)), np.zeros(n + ROW_BAND_MAX),
                     np.zeros(n_v))
 
@@ -696,7 +800,7 @@ def run_steps(step0: int, n_steps: int, c: Coefficients, so: StructureOperators,
         for i in range(nw):
             d[i] -= r[i]
         if wheels.kind != ContactKind.PRESCRIBED:
-            structure_flexibility(so, loc, shp, flex, ap, b, Q)
+            structure_flexibility(so, loc, shp, flex, ap, b, sw.blocks, Q)
             add_vehicle_flexibility(vo, b, Q)
         if not contact_step(wheels, d, Q, vs.P, vs.p_older, cw):
             return -step
