@@ -88,7 +88,10 @@ def test_a_clock_remapped_into_each_namespace_keeps_each_twins_sim_time_apart(tm
 
 
 def test_two_twins_in_one_namespace_never_exit_0_with_wrong_numbers(tmp_path, solo):
-    procs = {name: start_sim(tmp_path / name, *SHORT, f"train.speed_kmh:={speed}") for name, speed in SPEEDS.items()}
+    # paced to about 10 s of wall time each, so the two runs overlap whatever their start-up takes (unpaced, a
+    # one-car pass can end before the other twin has started, and then there is no clash to detect)
+    procs = {name: start_sim(tmp_path / name, *SHORT, f"train.speed_kmh:={speed}", "sim.real_time_factor:=0.05")
+             for name, speed in SPEEDS.items()}
     results = {name: finish(proc) for name, proc in procs.items()}
     for name, (code, _, err) in results.items():
         if code == 0:

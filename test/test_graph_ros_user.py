@@ -84,9 +84,9 @@ def test_echo_subscriber_loses_no_message_at_full_speed(tmp_path):
     probe = start_fixture("graph_probe.py", "echo", "/twin_e")
     try:
         assert probe.stdout.readline().strip() == "subscribed"
-        # 100 km/h: a pass of 1.6 s of sim time, so that echo matches while it runs (the one-process graph
-        # finishes the 310 km/h pass in about 0.3 s, which can be before DDS has matched echo)
-        code, _, err = run_sim(tmp_path, *SHORT, "train.speed_kmh:=100.0", ros_args=("-r", "__ns:=/twin_e"))
+        # 40 km/h: a pass of 4 s of sim time, so that echo matches while it runs, unpaced (the one-process graph
+        # runs at about 1.3x real time: a 100 km/h pass could end before DDS had matched echo, 2 of 3 runs)
+        code, _, err = run_sim(tmp_path, *SHORT, "train.speed_kmh:=40.0", ros_args=("-r", "__ns:=/twin_e"))
         probe.wait(timeout=60)
     finally:
         report = report_of(probe)
