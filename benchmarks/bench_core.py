@@ -203,11 +203,13 @@ def memory_50_cars() -> None:
 
 def sweep() -> None:
     from trainbridge_ros import api
+    from trainbridge_ros.runner import warm_solver_cache
     from trainbridge_ros.tools.sweep import parse_speeds
 
     sc = api.load("single_span", {"train.speed_kmh": 310.0, "solver.time_step_s": 1e-4})
     speeds = parse_speeds("20:400:10")
     workers = os.cpu_count() or 1
+    warm_solver_cache()  # loaded in this process before either timing: the one-process run found it loaded
     t0 = time.perf_counter()
     api.sweep(sc, speeds, workers=workers)
     par = time.perf_counter() - t0
