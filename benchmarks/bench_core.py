@@ -104,6 +104,28 @@ def measure(n_cars: int, n_steps: int, config: str, with_static: bool = True,
             "n_dof": system.structure.n_dof, "n_wheels": system.vehicle.n_wheels}
 
 
+def whole_pass_50_cars() -> None:
+    """The 50-car target over the whole pass, this checkout: the table's 200 steps are the pass's first, which
+    cost 0.2-0.45 ms per step on an idle machine while later blocks of the same pass cost 0.16-0.19 ms."""
+    from trainbridge_ros.model.scenario import load_scenario
+    from trainbridge_ros.model.solver import CoupledStepper, allocate
+    from trainbridge_ros.model.system import build_system
+
+    system = build_system(load_scenario("single_span", train_overrides(50, RAIL_ELEMENTS_PER_BAY)))
+    CoupledStepper(system).advance(10, allocate(system, 10), 0, 1)  # compile / load the cache
+    stepper, out, block = CoupledStepper(system), allocate(system, 200), 200
+    per_step, done = [], 0
+    while done < system.n_steps:
+        k = min(block, system.n_steps - done)
+        t0 = time.thread_time()
+        stepper.advance(k, out, 0, 10**9)
+        per_step.append((time.thread_time() - t0) / k)
+        done += k
+    print(f"  50 cars, the whole pass ({system.n_steps} steps, stepping thread): mean "
+          f"{1e3 * statistics.fmean(per_step):.3f}, median {1e3 * statistics.median(per_step):.3f} ms per step "
+          f"over {len(per_step)} blocks of {block}; first block {1e3 * per_step[0]:.3f} (target <= 0.2)")
+
+
 def baseline_checkout(commit: str = BASELINE_COMMIT) -> Path:
     """`commit` unpacked into a temp folder (kept between runs, so its numba cache is reused)."""
     where = Path(tempfile.gettempdir()) / f"trainbridge_baseline_{commit}"
@@ -223,6 +245,7 @@ def sweep() -> None:
 def main() -> None:
     memory_50_cars()  # first: the only child so far, so RUSAGE_CHILDREN is its peak
     scaling()
+    whole_pass_50_cars()
     paper_case()
     sweep()
 
