@@ -55,7 +55,7 @@ def test_replay_node_refuses_bad_parameters(synthetic_bag, params, fragment):
 
 def test_recorder_skips_stamps_before_time_zero_and_the_bag_stays_readable(tmp_path):
     T = TS.types
-    rec = BagRecorder(str(tmp_path), "run", {"/bridge/strain_measured": "sensor_msgs/msg/JointState"}, "none", set(),
+    rec = BagRecorder(str(tmp_path), "run", {"/bridge/strain_measured": "sensor_msgs/msg/JointState"}, "none",
                       lambda topic: [])
     for sec in (-1, 0, 1):
         hdr = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=0), frame_id="")

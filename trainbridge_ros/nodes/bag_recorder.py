@@ -1,11 +1,10 @@
-"""The run's bag as the monitor records it: raw CDR of every recorded topic, in a deterministic order.
+"""The run's bag as the monitor records it: the CDR of every recorded topic, in a deterministic order.
 
-Messages are written as the bytes the subscription received (zero-padded to a multiple of 4 bytes), with
-the sim time of their own header as log time (every recorded type starts with one), held until no earlier
-message of the step can still arrive and then released by (stamp, topic), so one-process and
-multi-process runs of one scenario store identical bags. Types whose serializer leaves alignment padding
-between strings uninitialised (DiagnosticArray: its KeyValue strings) are serialized again with zero
-padding (`canonical`); the high-rate JointStates come zero-padded and are stored untouched.
+Messages are written as the bytes the subscription received (zero-padded to a multiple of 4 bytes), or,
+for messages the monitor takes by call (in sim_node's process, and its own outputs), as their CDR encoded
+by bagfiles/cdr.py, which gives the same bytes; each with the sim time of its own header as log time
+(every recorded type starts with one), held until no earlier message of the step can still arrive and
+then released by (stamp, topic), so one-process and multi-process runs of one scenario store identical bags.
 
 Rule for messages the bag cannot hold: a message stamped before sim time 0 (a replay with a negative
 offset) or too short to carry a header is not recorded, only counted (`skipped`, reported as WARN).
@@ -20,14 +19,12 @@ from pathlib import Path
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rosbags.serde import SerdeError
 
 from ..bagfiles import BagWriter, StampOrder
+from ..bagfiles.cdr import CDR_ALIGN
 from ..bagfiles.folders import check_bag_dir, new_bag_dir
-from ..bagfiles.writer import TYPESTORE
 
 HEADER_END = 12  # 4-byte CDR encapsulation + builtin_interfaces/Time
-CDR_ALIGN = 4
 
 
 def header_stamp_ns(cdr: bytes) -> int:
@@ -59,9 +56,9 @@ def offered_qos(node: Node, topic: str) -> list[dict]:
 class BagRecorder:
     """One bag under bag_dir; topics maps each recorded topic to its type ('sensor_msgs/msg/JointState')."""
 
-    def __init__(self, bag_dir: str, name: str, topics: dict[str, str], compression: str, canonical: set[str],
+    def __init__(self, bag_dir: str, name: str, topics: dict[str, str], compression: str,
                  qos_of: Callable[[str], list[dict]]) -> None:
-        self.topics, self.canonical, self.qos_of = topics, canonical, qos_of
+        self.topics, self.qos_of = topics, qos_of
         self.path: Path = new_bag_dir(check_bag_dir(bag_dir), name)
         self.writer = BagWriter(self.path, compression)
         self.order = StampOrder({t: i for i, t in enumerate(topics)})
@@ -83,18 +80,9 @@ class BagRecorder:
             return None
         if topic not in self.qos:  # what the publishers offer, as ros2 bag records it
             self.qos[topic] = self.qos_of(topic)
-        if topic in self.canonical:
-            cdr = self._zero_padded(topic, cdr)
         # padded to 4 bytes as DDS pads messages between processes: both modes store the same bytes
         self.order.add(topic, stamp, cdr + bytes(-len(cdr) % CDR_ALIGN))
         return stamp
-
-    def _zero_padded(self, topic: str, cdr: bytes) -> bytes:
-        msgtype = self.topics[topic]
-        try:
-            return bytes(TYPESTORE.serialize_cdr(TYPESTORE.deserialize_cdr(cdr, msgtype), msgtype))
-        except SerdeError:  # not what the type says: stored as received
-            return cdr
 
     def release(self, before_ns: int | None = None) -> None:
         """Write every queued message stamped before before_ns (None: all)."""

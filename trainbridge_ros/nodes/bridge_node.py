@@ -70,9 +70,9 @@ class BridgeNode(Participant):
         last = out.deck[-1]
         self.publish(self.deflection_pub, deflection_msg(ns, self.deck_names, Deflection(ns, last[:, 0], last[:, 2],
                                                                                          last[:, 1])))
-        self.peak_pub.publish(deflection_peak_msg(self.deck_names, DeflectionPeak(ns, out.peak_deflection())))
+        self.publish(self.peak_pub, deflection_peak_msg(self.deck_names, DeflectionPeak(ns, out.peak_deflection())))
         t, acc = self.accelerations.add(out.deck[:, :, 2])
-        self.acceleration_pub.publish(deck_acceleration_msg(self.deck_names, DeckAcceleration(ns, t, acc)))
+        self.publish(self.acceleration_pub, deck_acceleration_msg(self.deck_names, DeckAcceleration(ns, t, acc)))
         self.ack(ns)
 
 

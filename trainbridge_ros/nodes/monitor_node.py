@@ -9,11 +9,13 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
+from rclpy.publisher import Publisher
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import String
 
+from ..bagfiles.cdr import serialize
 from ..model.deck_acceleration import TRACK_FORM_KEY, DeckAccelerationCheck
 from ..model.metrics import RunningMetrics
 from ..model.static import static_reference
@@ -42,14 +44,21 @@ RECORDED = {topics.CLOCK: Clock, topics.STEP: JointState, topics.END_TOPIC: Join
             topics.DECK_ACCELERATION: PointCloud2, topics.MONITOR_DECK_ACCELERATION: JointState}
 RUN_TAGGED = {topics.STEP: step_of, topics.END_TOPIC: end_of, topics.INTERFACE: None}  # interface: by shape
 RECORD_QOS = {topic: topics.OUTPUT for topic in (topics.DEFLECTION, topics.DEFLECTION_PEAK, topics.STRAIN,
-                                                 topics.FACTORS, topics.DIAGNOSTICS, topics.DECK_ACCELERATION,
-                                                 topics.MONITOR_DECK_ACCELERATION,
-                                                 topics.IDENTIFIED_SPEED, topics.IDENTIFIED_LOADS)}
+                                                 topics.DECK_ACCELERATION, topics.IDENTIFIED_SPEED,
+                                                 topics.IDENTIFIED_LOADS)}
 # replay_node publishes transient-local from its own process: take the samples it sent before matching
 RECORD_QOS.update({topic: topics.PROTOCOL for topic in (topics.STEP, topics.END_TOPIC, topics.CONTACT,
                                                          topics.INTERFACE, topics.STRAIN_MEASURED)})
 RECORD_QOS[topics.CLOCK] = topics.CLOCK_QOS
 RECORDED.update({topics.IDENTIFIED_SPEED: TwistStamped, topics.IDENTIFIED_LOADS: PointCloud2})  # identify_node
+# published by the nodes of sim_node's process: taken by call there (docs/interfaces.md, "One process")
+IN_PROCESS = {topics.CLOCK, topics.STEP, topics.CONTACT, topics.INTERFACE, topics.DEFLECTION, topics.DEFLECTION_PEAK,
+              topics.DECK_ACCELERATION, topics.STRAIN}
+# what the monitor reads besides recording it (the deflection: only its stamp)
+DECODED = {topics.CONTACT: JointState, topics.DEFLECTION_PEAK: JointState, topics.DECK_ACCELERATION: PointCloud2,
+           topics.STEP: JointState, topics.END_TOPIC: JointState, topics.INTERFACE: JointState}
+# this node's own outputs: recorded as it publishes them, in every mode (no delivery back to itself)
+OWN_OUTPUTS = {topics.FACTORS, topics.MONITOR_DECK_ACCELERATION, topics.DIAGNOSTICS}
 DECK_ACCELERATION_NAMES = ["peak_ms2", "current_ms2"]  # monitor/deck_acceleration: in the modes up to the cut-off
 FACTOR_NAMES = ["impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
                 "max_wheel_load_n", "min_wheel_load_n"]
@@ -109,22 +118,38 @@ class MonitorNode(Participant):
         name = f"{sc['scenario.name']}_{sc['train.speed_kmh']:g}kmh_{time.strftime('%Y%m%d-%H%M%S')}"
         recorded_types = {self.full(t): msgtype(c) for t, c in recorded.items()}
         self.bag = BagRecorder(sc["monitor.bag_dir"], name, recorded_types, sc["monitor.bag_compression"],
-                               {self.full(topics.DIAGNOSTICS)}, lambda topic: offered_qos(self, topic))
+                               lambda topic: offered_qos(self, topic))
         self.bag_path = self.bag.path
         self.summary_path = self.bag_path.parent / f"{self.bag_path.name}_summary.json"
         for topic, cls in recorded.items():
-            self.create_subscription(cls, topic, lambda data, t=topic: self.on_raw(t, data), RECORD_QOS[topic],
-                                     raw=True)
-        self.ready([(self.factors_pub, 1), (self.diag_pub, 1), (self.deck_acceleration_pub, 1)])
+            if topic in OWN_OUTPUTS:
+                continue
+            if self.intra is not None and topic in IN_PROCESS:
+                self.intra.subscribe(self.full(topic), lambda msg, t=topic: self.on_message(t, msg))
+            else:
+                self.create_subscription(cls, topic, lambda data, t=topic: self.on_raw(t, data), RECORD_QOS[topic],
+                                         raw=True)
+        self.ready([])  # its outputs are for outside tools, which it does not wait for
 
     def on_raw(self, topic: str, data: bytes) -> None:
-        """Queue the message for the bag if it belongs to this run (protocol: run id; deck data: one per step,
-        in order), and feed the metrics: wheel loads from every sub-step, the deck's sub-step peaks."""
-        if self.failure or (topic == topics.DIAGNOSTICS and not self._records_diagnostics(data)):
+        """A message as DDS delivered it (from another process, or from a publisher outside the graph)."""
+        self.take(topic, data)
+
+    def on_message(self, topic: str, msg: object) -> None:
+        """A message of a node of this process, by call: recorded as its CDR (bagfiles/cdr.py)."""
+        self.take(topic, serialize(msg, self.bag.topics[self.full(topic)]), msg)
+
+    def take(self, topic: str, data: bytes, msg: object | None = None) -> None:
+        """Queue the message (CDR data; msg: the same message decoded, if at hand) for the bag if it belongs to
+        this run (protocol: run id; deck data: one per step, in order), and feed the metrics: wheel loads from
+        every sub-step, the deck's sub-step peaks."""
+        if self.failure:
             return
         name = self.full(topic)
+        if msg is None and topic in DECODED:
+            msg = deserialize_message(data, DECODED[topic])
         if topic == topics.CONTACT:
-            contact = self.decode(coupling_of, deserialize_message(data, JointState), topic, (None, 2 * self.n_wheels))
+            contact = self.decode(coupling_of, msg, topic, (None, 2 * self.n_wheels))
             if not self.ours(contact.run_id):
                 return
             self.expect_stamp(topic, contact.ns)
@@ -135,13 +160,13 @@ class MonitorNode(Participant):
             self._stop_if_bag_failed()
             self._arrived(contact.ns, topic)
         elif topic == topics.DEFLECTION_PEAK:
-            peak = self.decode(deflection_peak_of, deserialize_message(data, JointState), topic, self.n_deck)
+            peak = self.decode(deflection_peak_of, msg, topic, self.n_deck)
             self.expect_stamp(topic, peak.ns)
             self.bag.add(name, data)
             self.metrics.add_deflection(peak.position)
             self._arrived(peak.ns, topic)
         elif topic == topics.DECK_ACCELERATION:
-            acc = self.decode(deck_acceleration_of, deserialize_message(data, PointCloud2), topic, self.n_deck)
+            acc = self.decode(deck_acceleration_of, msg, topic, self.n_deck)
             self.expect_stamp(topic, acc.ns)
             self.bag.add(name, data)
             self.deck_acceleration.add(acc.t, acc.acceleration)
@@ -151,24 +176,12 @@ class MonitorNode(Participant):
             self.expect_stamp(topic, header_stamp_ns(data))
             self.bag.add(name, data)
         elif topic in RUN_TAGGED:
-            msg = deserialize_message(data, JointState)
             run = (self.decode(coupling_of, msg, topic, (None, self.n_wheels)) if topic == topics.INTERFACE
                    else self.decode(RUN_TAGGED[topic], msg, topic)).run_id
             if self.ours(run):
                 self.bag.add(name, data)
         else:
             self.bag.add(name, data)
-
-    def _records_diagnostics(self, data: bytes) -> bool:
-        """Only this monitor's own arrays go into the bag: /diagnostics is global, so another twin's verdicts
-        (same names but for its namespace) would otherwise land in this run's record; the wall-clock pace is
-        left out too, so that the bag stays reproducible."""
-        try:
-            status = deserialize_message(data, DiagnosticArray).status
-        except Exception:  # not an array this node published
-            return False
-        pace = self.status_prefix + PACE_TASK
-        return bool(status) and all(s.name.startswith(self.status_prefix) and s.name != pace for s in status)
 
     def _arrived(self, ns: int, topic: str) -> None:
         got = self.seen.setdefault(ns, set())
@@ -231,12 +244,21 @@ class MonitorNode(Participant):
 
     def publish_status(self, ns: int) -> dict:
         m = self.metrics.report()
-        self.factors_pub.publish(joint_state(ns, FACTOR_NAMES, [float(m[k]) for k in FACTOR_NAMES]))
+        self._publish_recorded(self.factors_pub, joint_state(ns, FACTOR_NAMES, [float(m[k]) for k in FACTOR_NAMES]))
         s = self.deck_acceleration.status()
-        self.deck_acceleration_pub.publish(joint_state(ns, DECK_ACCELERATION_NAMES, [s.peak_ms2, s.current_ms2]))
-        self.diag_pub.publish(self.updater.array(header(ns)))
+        self._publish_recorded(self.deck_acceleration_pub,
+                               joint_state(ns, DECK_ACCELERATION_NAMES, [s.peak_ms2, s.current_ms2]))
+        self._publish_recorded(self.diag_pub, self.updater.array(header(ns)))
+        # the wall-clock pace stays out of the bag, which stays reproducible
         self.diag_pub.publish(self.pace.array(header(ns)))
         return m
+
+    def _publish_recorded(self, publisher: Publisher, msg: object) -> None:
+        """Publish one of this node's outputs and record it as published (global /diagnostics too: this
+        monitor records its own arrays only, never another twin's)."""
+        publisher.publish(msg)
+        if self.failure is None:
+            self.bag.add(publisher.topic_name, serialize(msg, self.bag.topics[publisher.topic_name]))
 
     def on_end(self, ns: int) -> None:
         # every step before the end is in: write it now, so that a full disk is found before the summary says

@@ -313,7 +313,7 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
         if pace.factor > 0:
             due = pace.due(step * system.dt)
             graph.spin_until(lambda due=due: time.monotonic() >= due, timeout, lambda: "")
-        sim.clock_pub.publish(Clock(clock=stamp(end_ns)))  # first: no message of this step is ahead of it
+        publish(graph.intra, sim.clock_pub, Clock(clock=stamp(end_ns)))  # first: no message of the step is ahead
         publish(graph.intra, sim.step_pub, step_msg(Step(sim.run_id, index, n, end_ns)))
         graph.wait_acks((AckKind.STEP, end_ns), timeout, f"step {index} (t = {end_ns / 1e9:.4f} s)")
         step += n

@@ -42,13 +42,13 @@ class StrainGaugeNode(Participant):
         self.count += 1
         self.last = (ns, eps)
         if self.count % self.every == 0:
-            self.strain_pub.publish(joint_state(ns, self.names, eps))
+            self.publish(self.strain_pub, joint_state(ns, self.names, eps))
             self.last = None
         self.ack(ns)
 
     def on_end(self, ns: int) -> None:
         if self.last is not None:  # the final sample is always published
-            self.strain_pub.publish(joint_state(self.last[0], self.names, self.last[1]))
+            self.publish(self.strain_pub, joint_state(self.last[0], self.names, self.last[1]))
             self.last = None
 
 
