@@ -74,6 +74,9 @@ def test_graph_with_a_negative_offset_replay_records_a_readable_bag(tmp_path, sy
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
     SESSIONS.append(replay.pid)
     try:
+        # its publisher exists before sim_node starts, so the monitor matches it while the model builds: a pass
+        # in one process can otherwise end before discovery does
+        assert "replaying" in replay.stderr.readline()
         code, _, err = run_sim(tmp_path, "train.speed_kmh:=300.0")
     finally:
         replay.terminate()

@@ -1,0 +1,109 @@
+"""The bag's bytes of a message object (bagfiles/cdr.py) are the bytes DDS delivers, and rosbags reads them
+back equal; rclpy's serialize_message gives other bytes, which is why it is not used for the bag."""
+
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from graph_helpers import ros_env
+from rclpy.serialization import serialize_message
+from rosbags.serde import SerdeError
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, PointCloud2
+
+from trainbridge_ros.bagfiles.cdr import CDR_ALIGN, serialize
+from trainbridge_ros.bagfiles.writer import TYPESTORE
+from trainbridge_ros.nodes.messages import (
+    Coupling,
+    DeckAcceleration,
+    coupling_msg,
+    deck_acceleration_msg,
+    header,
+    joint_state,
+    stamp,
+)
+from trainbridge_ros.nodes.monitor_node import msgtype
+
+DECK = [f"deck_{i:02d}_x{0.3125 * i:.3f}" for i in range(21)]
+RNG = np.random.default_rng(7)
+
+
+def framed() -> JointState:
+    msg = joint_state(5, ["a", "bb"], [1.0, 2.0])
+    msg.header.frame_id = "base"
+    return msg
+
+
+MESSAGES = {  # the recorded types, in the shapes the graph sends and in odd ones (empty, one name, a frame)
+    "deflection": joint_state(123_456_789_000, DECK, RNG.random(21), RNG.random(21), RNG.random(21)),
+    "contact record": coupling_msg(Coupling(2**51 + 3, 17, 68_000_000, RNG.random((40, 16)))),
+    "one name, no velocity or effort": joint_state(4_000_000, ["g1"], [1e-5]),
+    "empty": JointState(),
+    "frame id": framed(),
+    "clock": Clock(clock=stamp(4_000_000)),
+    "deck acceleration": deck_acceleration_msg(DECK, DeckAcceleration(4_000_000, np.arange(1, 41) * 1e-4,
+                                                                      RNG.random((40, 21)))),
+    "diagnostics": DiagnosticArray(header=header(5), status=[
+        DiagnosticStatus(level=b"\x01", name="twin_a/monitor_node: impact factor", message="x", hardware_id="",
+                         values=[KeyValue(key="k", value="vv"), KeyValue(key="kkkkk", value="")]),
+        DiagnosticStatus(level=b"\x02", name="abcde")]),
+}
+
+
+@pytest.fixture(scope="module")
+def delivered():
+    """Each message as a raw subscription in this process receives it over DDS."""
+    with pytest.MonkeyPatch.context() as patch:  # the private domain, localhost only
+        for key, value in ros_env().items():
+            if key.startswith("ROS_"):
+                patch.setenv(key, value)
+        rclpy.init(args=["test", "--ros-args"])
+    node = rclpy.create_node("cdr_probe")
+    got, pubs = {}, {}
+    for i, (name, msg) in enumerate(MESSAGES.items()):
+        pubs[name] = node.create_publisher(type(msg), f"cdr_probe_{i}", 10)
+        node.create_subscription(type(msg), f"cdr_probe_{i}", lambda d, n=name: got.setdefault(n, d), 10, raw=True)
+    deadline = time.monotonic() + 20
+    while len(got) < len(MESSAGES) and time.monotonic() < deadline:
+        for name, msg in MESSAGES.items():
+            if name not in got and pubs[name].get_subscription_count():
+                pubs[name].publish(msg)
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    assert set(got) == set(MESSAGES)
+    return got
+
+
+@pytest.mark.parametrize("name", list(MESSAGES))
+def test_encoded_bytes_are_what_dds_delivers_zero_padded(delivered, name):
+    msg, raw = MESSAGES[name], delivered[name]
+    assert serialize(msg, msgtype(type(msg))) == raw + bytes(-len(raw) % CDR_ALIGN)
+
+
+@pytest.mark.parametrize("name", list(MESSAGES))
+def test_rosbags_reads_the_encoded_bytes_back_equal(name):
+    msg = MESSAGES[name]
+    kind = msgtype(type(msg))
+    data = serialize(msg, kind)
+    back = TYPESTORE.deserialize_cdr(data, kind)
+    assert bytes(TYPESTORE.serialize_cdr(back, kind)).ljust(len(data), b"\0") == data  # its padding is zero too
+    if isinstance(msg, JointState):
+        assert list(back.name) == list(msg.name) and back.header.stamp.sec == msg.header.stamp.sec
+        for field in ("position", "velocity", "effort"):
+            assert np.array_equal(getattr(back, field), np.asarray(getattr(msg, field), dtype=float))
+    if isinstance(msg, PointCloud2):
+        assert [f.name for f in back.fields] == [f.name for f in msg.fields]
+        assert bytes(back.data) == bytes(msg.data)
+
+
+def test_serialize_message_reports_its_size_estimate_and_rosbags_refuses_it():
+    """rmw_serialize's length is the type support's estimate: 8 bytes past the CDR of a JointState with
+    empty velocity and effort, which rosbags' size check (at most 3 trailing bytes) rejects."""
+    msg = MESSAGES["one name, no velocity or effort"]
+    ours, theirs = serialize(msg, msgtype(JointState)), serialize_message(msg)
+    assert len(theirs) == len(ours) + 8
+    with pytest.raises(SerdeError, match="size mismatch"):
+        TYPESTORE.deserialize_cdr(theirs, msgtype(JointState))
