@@ -10,6 +10,7 @@ sim_node reports it. Runs on a private ROS domain, localhost only.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import re
@@ -62,11 +63,17 @@ def load_average() -> str:
     return " ".join(f"{x:.1f}" for x in os.getloadavg())
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cars", type=int, nargs="+", choices=sorted(CASES.values()), default=list(CASES.values()),
+                        help="the trains to time (default: all)")
+    cars = parser.parse_args(argv).cars
     sc = api.load("single_span")
     print(f"single span, 310 km/h, dt = {sc['solver.time_step_s']:g} s, coupling every "
           f"{sc['coupling.substeps']} steps; median of {REPEATS}; load average {load_average()} (1, 5, 15 min)")
     for name, n_cars in CASES.items():
+        if n_cars not in cars:
+            continue
         overrides = train_overrides(n_cars)
         mono = statistics.median(monolithic_rtf(overrides) for _ in range(REPEATS))
         print(f"  {name}: monolithic solver      real-time factor {mono:6.2f}")

@@ -1,5 +1,5 @@
-"""The monitor's EN 1990 deck acceleration check, from below: the accelerations recovered from the sub-step
-velocities, the modal cut-off, the limit, every status (NaN and missing input are ERROR), the message."""
+"""The monitor's EN 1990 deck acceleration check, from below: the split's sub-step accelerations, the modal
+cut-off, the limit, every status (NaN and missing input are ERROR), the message."""
 
 import numpy as np
 import pytest
@@ -11,6 +11,8 @@ from trainbridge_ros import api
 from trainbridge_ros.model import deck_acceleration as da
 from trainbridge_ros.model import en1991, modal
 from trainbridge_ros.model.beam import simply_supported_frequency
+from trainbridge_ros.model.partition import run_partitioned
+from trainbridge_ros.model.system import build_system
 from trainbridge_ros.nodes import topics
 from trainbridge_ros.nodes.messages import (
     DeckAcceleration,
@@ -23,30 +25,15 @@ DT = 1e-4
 monitor = test_faults_monitor.monitor  # fixture: the monitor node alone, fed messages directly in this process
 
 
-def newmark_velocities(a: np.ndarray, dt: float, gamma: float) -> np.ndarray:
-    """Velocities (n, m) the scheme's update v1 = v0 + dt ((1 - gamma) a0 + gamma a1) gives from rest."""
-    v = np.zeros_like(a)
-    v0, a0 = np.zeros(a.shape[1]), np.zeros(a.shape[1])
-    for i in range(len(a)):
-        v0 = v[i] = v0 + dt * ((1 - gamma) * a0 + gamma * a[i])
-        a0 = a[i]
-    return v
-
-
-@pytest.mark.parametrize("gamma", [0.5, 0.6])  # Newmark average acceleration; HHT-alpha with alpha = -0.1
-def test_step_accelerations_invert_the_velocity_update_across_batches(gamma):
-    t = DT * np.arange(1, 1001)
-    a = np.stack([50 * np.sin(2 * np.pi * 95 * t), 3 * np.sin(2 * np.pi * 10.5 * t) ** 2], axis=1)
-    v = newmark_velocities(a, DT, gamma)
-    rec = da.StepAccelerations(DT, gamma, 2)
-    got_t, got_a = zip(*(rec.add(v[i:j]) for i, j in ((0, 40), (40, 41), (41, 700), (700, 1000))), strict=True)
-    assert np.concatenate(got_t) == pytest.approx(t, abs=1e-15)
-    assert np.abs(np.concatenate(got_a) - a).max() < 1e-9 * 50
-
-
-def test_step_accelerations_refuse_an_unstable_gamma():
-    with pytest.raises(ValueError, match="gamma"):
-        da.StepAccelerations(DT, 0.4, 3)  # the inverted update would amplify round-off by 1.5 every step
+def test_the_split_hands_out_the_monolithic_deck_acceleration():
+    """The bridge side's sub-step deck accelerations are the integrator's own, as the monolithic solver records
+    them: equal to round-off (the structure states agree to round-off, test_partition.py)."""
+    sc = api.load("single_span", {"train.n_cars": 1, "train.speed_kmh": 310.0})
+    ref = api.run(sc)
+    out = run_partitioned(build_system(sc), 40)
+    peak = np.abs(ref.deck_acceleration).max()
+    assert peak > 100.0  # the span near resonance: a demanding signal
+    assert np.abs(out["deck_acceleration"] - ref.deck_acceleration).max() < 1e-9 * peak
 
 
 @pytest.fixture(scope="module")

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import rclpy
 from graph_helpers import ros_env
+from sensor_msgs.msg import JointState
 
 from trainbridge_ros import api
 from trainbridge_ros.model.errors import ConfigError
@@ -53,10 +54,17 @@ def record(pub) -> list:
     return sent
 
 
+def listen(node, pub) -> None:
+    """A DDS reader on the publisher's topic: a volatile output goes to DDS only while one is matched."""
+    node.create_subscription(JointState, pub.topic_name, lambda msg: None, topics.OUTPUT)
+    assert pub.get_subscription_count() == 1  # matched within one process at once
+
+
 def test_strain_gauge_node_publishes_strain_of_one_deflection(ros, scenario, system):
     node = StrainGaugeNode(scenario, system, RUN)
     try:
         strain, acks = record(node.strain_pub), record(node.ack_pub)
+        listen(node, node.strain_pub)
         n = len(system.structure.deck_x)
         ns = step_end_stamps(system, scenario["coupling.substeps"])[0]
         x = system.structure.deck_x - system.structure.bridge_start
@@ -104,6 +112,7 @@ def test_bridge_node_answers_the_free_response_with_forces_and_the_deck(ros, sce
     vehicle = VehiclePartition(system, scenario["coupling.substeps"])
     try:
         contact, deflection, acks = record(node.contact_pub), record(node.deflection_pub), record(node.ack_pub)
+        listen(node, node.deflection_pub)
         k, nw = scenario["coupling.substeps"], system.vehicle.n_wheels
         free = vehicle.interface(k)
         node.on_interface(m.coupling_msg(m.Coupling(RUN + 1, 0, 4_000_000, free)))  # another twin's
@@ -143,9 +152,15 @@ def test_nodes_of_one_process_exchange_a_coupling_step_by_call_and_still_publish
         # the chain ran in publication order: order -> free response -> forces and deck -> train and gauges
         assert [(a.role, a.ns) for a in acks] == [(m.Role.BRIDGE, 4_000_000), (m.Role.VEHICLE, 4_000_000),
                                                   (m.Role.STRAIN_GAUGE, 4_000_000)]
-        assert all(len(sent) == 1 for sent in published.values())  # every message still went out on DDS
+        # the protocol messages still went out on DDS (transient-local: their history is for late readers); the
+        # volatile outputs only go to DDS while a DDS reader is matched, and none is
+        assert {name: len(sent) for name, sent in published.items()} == {
+            "interface_pub": 1, "contact_pub": 1, "deflection_pub": 0, "strain_pub": 0}
         assert vehicle.part.step == bridge.part.step == k and vehicle.pending is None
         assert not intra.run_pending()
+        listen(gauges, bridge.deflection_pub)
+        intra.publish(step_topic, m.step_msg(m.Step(RUN, 1, k, 8_000_000)))
+        assert intra.run_pending() and len(published["deflection_pub"]) == 1  # an outside reader gets every one
     finally:
         for node in nodes:
             node.destroy_node()

@@ -1,14 +1,13 @@
 """Deck acceleration as the live twin checks it (EN 1990 A2.4.4.2.1): cut-off, modes and limit of a scenario,
-the acceleration of every integration step from the deck velocities, and the running check with its status.
+and the running check with its status.
 
 "Frequencies (or associated mode shapes) up to max(30 Hz, 1.5 f1, f3)": as `assess` does for trains run through
 the FE core, the deck acceleration is projected, sample by sample, on the bare deck's mode shapes up to the
 cut-off (modal.retained_part). The projection has no memory, so it is exactly as causal and online as the
-monitor needs, and the live number is the offline one. The graph's bridge side integrates the deck with the
-Newmark / HHT-alpha update v1 = v0 + dt ((1 - g) a0 + g a1) and hands out the deck velocity of every sub-step;
-inverting that update from the rest state of the static start gives back the integrator's own accelerations,
-to round-off, at the integration rate. Sampling once per coupling step instead (the rate of `bridge/deflection`)
-loses the peaks: docs/interfaces.md has the measured errors.
+monitor needs, and the live number is the offline one. The graph's bridge side hands out the integrator's own
+deck acceleration of every sub-step (partition.BridgeStep), the quantity the monolithic solver records. Sampling
+once per coupling step instead (the rate of `bridge/deflection`) loses the peaks: docs/interfaces.md has the
+measured errors.
 """
 
 from __future__ import annotations
@@ -16,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from . import en1991, modal
 from .errors import ConfigError
@@ -49,30 +47,6 @@ def limit_of(sc: Scenario) -> tuple[float | None, str]:
     if form is None:
         return None, f"the scenario sets neither {TRACK_FORM_KEY} nor {LIMIT_KEY}"
     return en1991.acceleration_limit_ms2(en1991.Track[form.upper()]), f"EN 1990 A2.4.4.2.1, {form} track"
-
-
-class StepAccelerations:
-    """The integrator's deck accelerations from its deck velocities, sub-step by sub-step across batches."""
-
-    def __init__(self, dt: float, gamma: float, n_points: int) -> None:
-        if not 0.5 <= gamma <= 1.0:  # HHT-alpha: gamma = 1/2 - alpha; the recursion's factor stays <= 1
-            raise ValueError(f"gamma = {gamma!r}: the scheme's gamma must lie in [0.5, 1]")
-        self.dt, self.gamma = dt, gamma
-        # the graph starts from static equilibrium: the deck is at rest, velocity and acceleration zero
-        self.v_last, self.a_last = np.zeros(n_points), np.zeros(n_points)
-        self.step = 0
-
-    def add(self, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(t [s] (k,), acceleration [m/s^2] (k, n_points)) for the deck velocities (k, n_points) [m/s] of the
-        next k steps: a1 = ((v1 - v0) / dt - (1 - gamma) a0) / gamma, the scheme's velocity update inverted
-        (a first-order recursion, run as the linear filter it is)."""
-        v = np.asarray(velocity, dtype=float)
-        dv_dt = np.diff(np.vstack([self.v_last[None, :], v]), axis=0) / self.dt
-        back = (1.0 - self.gamma) / self.gamma
-        acc, _ = lfilter([1.0 / self.gamma], [1.0, back], dv_dt, axis=0, zi=-back * self.a_last[None, :])
-        t = (self.step + 1 + np.arange(len(v))) * self.dt
-        self.v_last, self.a_last, self.step = v[-1].copy(), acc[-1].copy(), self.step + len(v)
-        return t, acc
 
 
 def retained_peak(modes: modal.DeckModes, acceleration: np.ndarray) -> float:

@@ -70,14 +70,15 @@ def forced_vehicle_steps(n_steps: int, c: core.Coefficients, vo: core.VehicleOpe
 def coupled_structure_steps(step0: int, n_steps: int, c: core.Coefficients, so: core.StructureOperators,
                             vo: core.VehicleOperators, wheels: core.Wheels, z_free: np.ndarray,
                             ss: core.StructureState, p: np.ndarray, p_older: np.ndarray, dv: core.VehicleState,
-                            out_p: np.ndarray, out_deck: np.ndarray) -> int:
+                            out_p: np.ndarray, out_deck: np.ndarray, out_deck_acc: np.ndarray) -> int:
     """Bridge side, step 2: advance the structure ss with the contact solved at every sub-step.
 
     The train is linear, so each wheel's displacement is the vehicle's prediction z_free (forces held at
     P_ref = p on entry) plus the train's response, from rest, to the increments P - P_ref: the state dv
     (zero on entry), integrated here with vo (gravity excluded: it is in z_free). p and p_older hold the
-    last two steps' forces (the Newton start, as in run_steps) and are advanced. Records the contact forces
-    and the deck (w, slope, vertical velocity) of every sub-step. Returns 0, or -step if the contact failed.
+    last two steps' forces (the Newton start, as in run_steps) and are advanced. Records the contact forces,
+    the deck (w, slope, vertical velocity) and the deck's vertical acceleration (the integrator's own, as the
+    monolithic solver records it) of every sub-step. Returns 0, or -step if the contact failed.
     """
     ap = 1.0 + c.alpha
     nw, nv, b = wheels.x0.size, dv.z.size, wheels.band
@@ -120,6 +121,7 @@ def coupled_structure_steps(step0: int, n_steps: int, c: core.Coefficients, so: 
             out_deck[m, k, 0] = ss.u[gw] if gw >= 0 else 0.0
             out_deck[m, k, 1] = ss.u[gt] if gt >= 0 else 0.0
             out_deck[m, k, 2] = ss.v[gw] if gw >= 0 else 0.0
+            out_deck_acc[m, k] = ss.a[gw] if gw >= 0 else 0.0
     return 0
 
 
@@ -189,6 +191,7 @@ class BridgeStep:
     """What the bridge side produced over one coupling step (arrays indexed by sub-step first)."""
 
     deck: np.ndarray  # (k, n_deck, 3): deflection [m, down +], slope [rad], vertical velocity [m/s]
+    deck_acceleration: np.ndarray  # (k, n_deck): vertical acceleration [m/s^2, down +], the integrator's own
     wheel_loads: np.ndarray  # (k, n_wheels): contact force of every wheel [N]
 
     def peak_deflection(self) -> np.ndarray:
@@ -222,15 +225,17 @@ class BridgePartition:
         """Integrate the coupling step against the vehicle's free wheel displacements (n, nw) [m]."""
         system = self.system
         n = len(z_free)
-        out_p, deck = np.zeros((n, system.vehicle.n_wheels)), np.zeros((n, len(system.structure.deck_nodes), 3))
+        n_deck = len(system.structure.deck_nodes)
+        out_p, deck, acc = np.zeros((n, system.vehicle.n_wheels)), np.zeros((n, n_deck, 3)), np.zeros((n, n_deck))
         for x in self.increments:  # from rest at the start of every coupling step
             x[:] = 0.0
         status = self.kernel(self.step, n, self.ops.coeffs, self.ops.operators, self.vehicle_ops, self.wheels,
-                             writable(z_free), self.state, self.p_last, self.p_older, self.increments, out_p, deck)
+                             writable(z_free), self.state, self.p_last, self.p_older, self.increments, out_p, deck,
+                             acc)
         if status < 0:
             raise contact_failure(-status, system.dt)
         self.step += n
-        return BridgeStep(deck, out_p)
+        return BridgeStep(deck, acc, out_p)
 
     def warm_up(self) -> None:
         """Load the compiled kernel now rather than inside the first coupling step, on throw-away state."""
@@ -294,10 +299,12 @@ def run_partitioned(system: System, substeps: int) -> dict[str, np.ndarray]:
     """The split scheme without ROS: the reference the graph is checked against, and its own check."""
     bridge, vehicle = BridgePartition(system, substeps), VehiclePartition(system, substeps)
     assert bridge.fingerprint == vehicle.fingerprint
-    deck, loads = [], []
+    deck, acc, loads = [], [], []
     for n in coupling_steps(system.n_steps, substeps):
         out = bridge.advance(vehicle.interface(n))
         vehicle.advance(out.wheel_loads)
         deck.append(out.deck)
+        acc.append(out.deck_acceleration)
         loads.append(out.wheel_loads)
-    return {"deck": np.concatenate(deck), "wheel_loads": np.concatenate(loads)}
+    return {"deck": np.concatenate(deck), "deck_acceleration": np.concatenate(acc),
+            "wheel_loads": np.concatenate(loads)}

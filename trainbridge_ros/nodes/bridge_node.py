@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 from sensor_msgs.msg import JointState, PointCloud2
 
-from ..model.deck_acceleration import StepAccelerations
 from ..model.partition import BridgePartition
 from . import topics
 from .messages import (
@@ -43,7 +42,6 @@ class BridgeNode(Participant):
         self.deflection_pub = self.create_publisher(JointState, topics.DEFLECTION, topics.OUTPUT)
         self.peak_pub = self.create_publisher(JointState, topics.DEFLECTION_PEAK, topics.OUTPUT)
         # the deck acceleration of every sub-step, for the EN 1990 check (monitor_node)
-        self.accelerations = StepAccelerations(self.system.dt, self.system.scheme.gamma, len(st.deck_x))
         self.acceleration_pub = self.create_publisher(PointCloud2, topics.DECK_ACCELERATION, topics.OUTPUT)
         self.subscribe(JointState, topics.INTERFACE, self.on_interface, topics.PROTOCOL)
         self.ready([(self.contact_pub, 2), (self.deflection_pub, 2), (self.peak_pub, 1), (self.acceleration_pub, 1)])
@@ -63,7 +61,8 @@ class BridgeNode(Participant):
                                 f"this run's has {expected}; {self.publishers_on(topics.INTERFACE)}")
         step0 = self.part.step
         out = self.part.advance(interface.matrix)
-        x = self.system.wheel_x((step0 + 1 + np.arange(n)) * self.system.dt)
+        t = (step0 + 1 + np.arange(n)) * self.system.dt  # sim time of every sub-step [s]
+        x = self.system.wheel_x(t)
         ns = interface.ns
         self.publish(self.contact_pub, coupling_msg(Coupling(self.run_id, interface.index, ns,
                                                        np.hstack([x, out.wheel_loads]))))
@@ -71,8 +70,8 @@ class BridgeNode(Participant):
         self.publish(self.deflection_pub, deflection_msg(ns, self.deck_names, Deflection(ns, last[:, 0], last[:, 2],
                                                                                          last[:, 1])))
         self.publish(self.peak_pub, deflection_peak_msg(self.deck_names, DeflectionPeak(ns, out.peak_deflection())))
-        t, acc = self.accelerations.add(out.deck[:, :, 2])
-        self.publish(self.acceleration_pub, deck_acceleration_msg(self.deck_names, DeckAcceleration(ns, t, acc)))
+        self.publish(self.acceleration_pub, deck_acceleration_msg(self.deck_names,
+                                                                  DeckAcceleration(ns, t, out.deck_acceleration)))
         self.ack(ns)
 
 

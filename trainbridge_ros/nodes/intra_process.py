@@ -15,6 +15,7 @@ from collections import deque
 from collections.abc import Callable
 
 from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy
 
 from .messages import Ack
 
@@ -52,12 +53,28 @@ class IntraProcess:
 
 
 def publish(intra: IntraProcess | None, publisher: Publisher, msg: object) -> None:
-    """Publish msg on DDS and hand it to the subscribers in this process (none without intra-process deliveries)."""
-    publisher.publish(msg)
+    """Publish msg on DDS and hand it to the subscribers in this process (none without intra-process deliveries).
+
+    A volatile topic with no DDS reader matched is not handed to DDS: no reader could get the sample, now or
+    later (a late one starts at the next), and rclpy's conversion of the message costs 10-40 us (README,
+    Performance). A transient-local topic is always published: its history is for readers that come later.
+    """
+    if publisher.qos_profile.durability != DurabilityPolicy.VOLATILE or publisher.get_subscription_count():
+        publisher.publish(msg)
     if intra is not None:
-        intra.publish(publisher.topic_name, msg)
+        intra.publish(topic_name(publisher), msg)
 
 
 def local_subscribers(intra: IntraProcess | None, publisher: Publisher) -> int:
     """Subscribers of the publisher's topic served by intra-process calls (none without them)."""
-    return intra.subscribers(publisher.topic_name) if intra is not None else 0
+    return intra.subscribers(topic_name(publisher)) if intra is not None else 0
+
+
+_TOPIC_NAMES: dict[Publisher, str] = {}
+
+
+def topic_name(publisher: Publisher) -> str:
+    """The publisher's fully qualified topic name (rclpy asks rcl for it on every access: about 1 us)."""
+    if publisher not in _TOPIC_NAMES:
+        _TOPIC_NAMES[publisher] = publisher.topic_name
+    return _TOPIC_NAMES[publisher]

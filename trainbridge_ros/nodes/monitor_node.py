@@ -22,6 +22,7 @@ from ..model.static import static_reference
 from . import topics
 from .bag_recorder import BagRecorder, header_stamp_ns, offered_qos
 from .diagnostics import ERROR, OK, WARN, FunctionDiagnosticTask, Updater, summarize
+from .intra_process import publish, topic_name
 from .messages import (
     Role,
     coupling_of,
@@ -250,15 +251,16 @@ class MonitorNode(Participant):
                                joint_state(ns, DECK_ACCELERATION_NAMES, [s.peak_ms2, s.current_ms2]))
         self._publish_recorded(self.diag_pub, self.updater.array(header(ns)))
         # the wall-clock pace stays out of the bag, which stays reproducible
-        self.diag_pub.publish(self.pace.array(header(ns)))
+        publish(None, self.diag_pub, self.pace.array(header(ns)))
         return m
 
     def _publish_recorded(self, publisher: Publisher, msg: object) -> None:
         """Publish one of this node's outputs and record it as published (global /diagnostics too: this
         monitor records its own arrays only, never another twin's)."""
-        publisher.publish(msg)
+        publish(None, publisher, msg)
         if self.failure is None:
-            self.bag.add(publisher.topic_name, serialize(msg, self.bag.topics[publisher.topic_name]))
+            name = topic_name(publisher)
+            self.bag.add(name, serialize(msg, self.bag.topics[name]))
 
     def on_end(self, ns: int) -> None:
         # every step before the end is in: write it now, so that a full disk is found before the summary says

@@ -304,8 +304,8 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
     graph.wait_for_participants()
     blocks = coupling_steps(system.n_steps, sc["coupling.substeps"])
     log = sim.get_logger()
-    log.info(f"{sc['scenario.name']} at {sc['train.speed_kmh']:g} km/h: {system.n_steps} steps of {system.dt:g} s in "
-             f"{len(blocks)} coupling steps, mode {graph.mode}, run {sim.run_id}")
+    log_info(log, f"{sc['scenario.name']} at {sc['train.speed_kmh']:g} km/h: {system.n_steps} steps of {system.dt:g} s "
+                  f"in {len(blocks)} coupling steps, mode {graph.mode}, run {sim.run_id}")
     pace = Pace(sc["sim.real_time_factor"])
     step, next_report = 0, 0.1
     for index, n in enumerate(blocks):
