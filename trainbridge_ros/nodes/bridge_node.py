@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from sensor_msgs.msg import JointState, PointCloud2
 
+from ..bagfiles.cdr import joint_state_cdr, point_cloud2_cdr
 from ..model.partition import BridgePartition
 from . import topics
 from .messages import (
@@ -20,6 +21,7 @@ from .messages import (
     deck_acceleration_msg,
     deflection_msg,
     deflection_peak_msg,
+    record_msg,
 )
 from .participant import Participant
 from .runtime import run_node
@@ -43,8 +45,13 @@ class BridgeNode(Participant):
         self.peak_pub = self.create_publisher(JointState, topics.DEFLECTION_PEAK, topics.OUTPUT)
         # the deck acceleration of every sub-step, for the EN 1990 check (monitor_node)
         self.acceleration_pub = self.create_publisher(PointCloud2, topics.DECK_ACCELERATION, topics.OUTPUT)
+        # created last: a monitor that has matched it has discovered the four publishers above (their QoS goes
+        # into the bag's metadata)
+        self.record_pub = self.create_publisher(PointCloud2, topics.BRIDGE_RECORD, topics.PROTOCOL)
         self.subscribe(JointState, topics.INTERFACE, self.on_interface, topics.PROTOCOL)
-        self.ready([(self.contact_pub, 2), (self.deflection_pub, 2), (self.peak_pub, 1), (self.acceleration_pub, 1)])
+        # the train and the gauges; the monitor takes the four by call in sim_node's process, else as one record
+        self.ready([(self.contact_pub, 1), (self.deflection_pub, 1)]
+                   + ([(self.record_pub, 1)] if self.intra is None else []))
 
     @property
     def fingerprint(self) -> str:
@@ -63,16 +70,25 @@ class BridgeNode(Participant):
         out = self.part.advance(interface.matrix)
         t = (step0 + 1 + np.arange(n)) * self.system.dt  # sim time of every sub-step [s]
         x = self.system.wheel_x(t)
-        ns = interface.ns
-        self.publish(self.contact_pub, coupling_msg(Coupling(self.run_id, interface.index, ns,
-                                                       np.hstack([x, out.wheel_loads]))))
-        last = out.deck[-1]
-        self.publish(self.deflection_pub, deflection_msg(ns, self.deck_names, Deflection(ns, last[:, 0], last[:, 2],
-                                                                                         last[:, 1])))
-        self.publish(self.peak_pub, deflection_peak_msg(self.deck_names, DeflectionPeak(ns, out.peak_deflection())))
-        self.publish(self.acceleration_pub, deck_acceleration_msg(self.deck_names,
-                                                                  DeckAcceleration(ns, t, out.deck_acceleration)))
+        ns, last = interface.ns, out.deck[-1]
+        sent = ((self.contact_pub, coupling_msg(Coupling(self.run_id, interface.index, ns,  # first: the train waits
+                                                         np.hstack([x, out.wheel_loads])))),
+                (self.deflection_pub, deflection_msg(ns, self.deck_names, Deflection(ns, last[:, 0], last[:, 2],
+                                                                                     last[:, 1]))),
+                (self.peak_pub, deflection_peak_msg(self.deck_names, DeflectionPeak(ns, out.peak_deflection()))),
+                (self.acceleration_pub, deck_acceleration_msg(self.deck_names,
+                                                              DeckAcceleration(ns, t, out.deck_acceleration))))
+        for publisher, msg in sent:
+            self.publish(publisher, msg)
+        if self.intra is None:  # a monitor in another process: one delivery instead of four (README, Performance)
+            self.record_pub.publish(record_msg(ns, {topic: encode(msg) for topic, (_, msg) in
+                                                    zip(topics.BRIDGE_RECORDED, sent, strict=True)}))
         self.ack(ns)
+
+
+def encode(msg: JointState | PointCloud2) -> bytes:
+    """The bag's bytes of one of the bridge's messages (bagfiles/cdr.py)."""
+    return point_cloud2_cdr(msg) if isinstance(msg, PointCloud2) else joint_state_cdr(msg)
 
 
 def main(args: list[str] | None = None) -> int:

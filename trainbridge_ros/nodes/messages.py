@@ -278,6 +278,38 @@ def coupling_of(msg: JointState, topic: str, shape: tuple[int | None, int]) -> C
     return Coupling(f["run_id"], f["index"], ns_of(msg.header.stamp), m.reshape(rows, cols))
 
 
+@functools.lru_cache(maxsize=16)
+def _record_fields(parts: tuple[tuple[str, int], ...]) -> tuple[PointField, ...]:
+    offsets = np.cumsum([0] + [n for _, n in parts])
+    return tuple(PointField(name=name, offset=int(o), datatype=PointField.UINT8, count=n)
+                 for (name, n), o in zip(parts, offsets, strict=False))
+
+
+def record_msg(ns: int, parts: dict[str, bytes]) -> PointCloud2:
+    """Several messages of one step as one: a single point with one uint8 field per message, named for the
+    topic it was published on (relative), `count` = the length of its CDR, the bytes in `data` in that order."""
+    data = b"".join(parts.values())
+    return PointCloud2(header=header(ns), height=1, width=1,
+                       fields=list(_record_fields(tuple((t, len(b)) for t, b in parts.items()))),
+                       is_bigendian=False, point_step=len(data), row_step=len(data), data=array("B", data),
+                       is_dense=True)
+
+
+def record_of(msg: PointCloud2, topic: str, names: tuple[str, ...]) -> dict[str, bytes]:
+    """The CDR of every message of a record_msg, by topic; the topics must be `names`, in that order."""
+    fields = msg.fields
+    got = tuple(f.name for f in fields)
+    offsets = np.cumsum([0] + [f.count for f in fields])
+    if got != names or msg.width != 1 or msg.height != 1 or any(
+            f.datatype != PointField.UINT8 or f.offset != o for f, o in zip(fields, offsets, strict=False)):
+        raise ProtocolError(f"{topic}: a record of {list(got)} ({msg.width} x {msg.height} points); expected one "
+                            f"point with a uint8 field per message of {list(names)}, packed in order")
+    data = bytes(msg.data)
+    if len(data) != offsets[-1] or msg.point_step != len(data):
+        raise ProtocolError(f"{topic}: {len(data)} data bytes where the fields hold {offsets[-1]}")
+    return {f.name: data[f.offset:f.offset + f.count] for f in fields}
+
+
 # --- constants of a run (JSON) --------------------------------------------------------------------------
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ from .messages import (
     end_of,
     header,
     joint_state,
+    record_of,
     step_of,
     summary_msg,
 )
@@ -123,13 +124,15 @@ class MonitorNode(Participant):
         self.bag_path = self.bag.path
         self.summary_path = self.bag_path.parent / f"{self.bag_path.name}_summary.json"
         for topic, cls in recorded.items():
-            if topic in OWN_OUTPUTS:
+            if topic in OWN_OUTPUTS or (self.intra is None and topic in topics.BRIDGE_RECORDED):
                 continue
             if self.intra is not None and topic in IN_PROCESS:
                 self.intra.subscribe(self.full(topic), lambda msg, t=topic: self.on_message(t, msg))
             else:
                 self.create_subscription(cls, topic, lambda data, t=topic: self.on_raw(t, data), RECORD_QOS[topic],
                                          raw=True)
+        if self.intra is None:  # bridge_node's four messages of a coupling step come as one
+            self.create_subscription(PointCloud2, topics.BRIDGE_RECORD, self.on_bridge_record, topics.PROTOCOL)
         self.ready([])  # its outputs are for outside tools, which it does not wait for
 
     def on_raw(self, topic: str, data: bytes) -> None:
@@ -139,6 +142,11 @@ class MonitorNode(Participant):
     def on_message(self, topic: str, msg: object) -> None:
         """A message of a node of this process, by call: recorded as its CDR (bagfiles/cdr.py)."""
         self.take(topic, serialize(msg, self.bag.topics[self.full(topic)]), msg)
+
+    def on_bridge_record(self, msg: PointCloud2) -> None:
+        """bridge_node's messages of one coupling step (from another process), taken one by one as published."""
+        for topic, data in self.decode(record_of, msg, topics.BRIDGE_RECORD, topics.BRIDGE_RECORDED).items():
+            self.take(topic, data)
 
     def take(self, topic: str, data: bytes, msg: object | None = None) -> None:
         """Queue the message (CDR data; msg: the same message decoded, if at hand) for the bag if it belongs to
@@ -250,8 +258,9 @@ class MonitorNode(Participant):
         self._publish_recorded(self.deck_acceleration_pub,
                                joint_state(ns, DECK_ACCELERATION_NAMES, [s.peak_ms2, s.current_ms2]))
         self._publish_recorded(self.diag_pub, self.updater.array(header(ns)))
-        # the wall-clock pace stays out of the bag, which stays reproducible
-        publish(None, self.diag_pub, self.pace.array(header(ns)))
+        # the wall-clock pace stays out of the bag, which stays reproducible: built only for a reader
+        if self.diag_pub.get_subscription_count():
+            self.diag_pub.publish(self.pace.array(header(ns)))
         return m
 
     def _publish_recorded(self, publisher: Publisher, msg: object) -> None:

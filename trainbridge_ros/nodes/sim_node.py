@@ -86,7 +86,7 @@ CHILD_CHECK_S = 0.02  # how often the wait loops look for participants that died
 # publishers one twin has on each of its topics: one more is another twin in this namespace or a stray node
 OWN_PUBLISHERS = {topics.RUN: 1, topics.STEP: 1, topics.END_TOPIC: 1, topics.ACK: 4, topics.READY: 4,
                   topics.INTERFACE: 1, topics.CONTACT: 1, topics.DEFLECTION: 1, topics.DEFLECTION_PEAK: 1,
-                  topics.STRAIN: 1, topics.FACTORS: 1, topics.SUMMARY: 1,
+                  topics.STRAIN: 1, topics.FACTORS: 1, topics.SUMMARY: 1, topics.BRIDGE_RECORD: 1,
                   topics.DECK_ACCELERATION: 1, topics.MONITOR_DECK_ACCELERATION: 1}
 
 
