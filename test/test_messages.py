@@ -127,3 +127,23 @@ def test_float_cloud_table_refuses_other_layouts():
     short.data = short.data[:-8]
     with pytest.raises(m.ProtocolError, match="40 data bytes for 2 points of 3 float64 fields"):
         m.deck_acceleration_of(short, T, 2)
+
+
+def test_record_round_trip_and_refusals():
+    """bridge_node's messages of a step as one record: the same bytes back, by topic, in order."""
+    c = m.coupling_msg(m.Coupling(run_id=3, index=0, ns=4_000_000, matrix=np.ones((2, 4))))
+    d = m.deflection_msg(4_000_000, ["deck_00"], m.Deflection(4_000_000, *np.ones((3, 1))))
+    parts = {"_coupling/contact": serialize_message(c), "bridge/deflection": serialize_message(d), "empty": b""}
+    names = tuple(parts)
+    msg = over_the_wire(m.record_msg(4_000_000, parts))
+    assert m.ns_of(msg.header.stamp) == 4_000_000 and m.record_of(msg, T, names) == parts
+    with pytest.raises(m.ProtocolError, match=r"a record of \['_coupling/contact', 'bridge/deflection', 'empty'\]"):
+        m.record_of(msg, T, names[::-1])
+    short = over_the_wire(m.record_msg(4_000_000, parts))
+    short.data = short.data[:-1]
+    with pytest.raises(m.ProtocolError, match="data bytes where the fields hold"):
+        m.record_of(short, T, names)
+    moved = over_the_wire(m.record_msg(4_000_000, parts))
+    moved.fields[1].offset += 1
+    with pytest.raises(m.ProtocolError, match="packed in order"):
+        m.record_of(moved, T, names)
