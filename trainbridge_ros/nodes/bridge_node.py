@@ -82,7 +82,7 @@ class BridgeNode(Participant):
             self.publish(publisher, msg)
         if self.intra is None:  # a monitor in another process: one delivery instead of four (README, Performance)
             self.record_pub.publish(record_msg(ns, {topic: encode(msg) for topic, (_, msg) in
-                                                    zip(topics.BRIDGE_RECORDED, sent, strict=True)}))
+                                                    zip(topics.RECORDS[topics.BRIDGE_RECORD], sent, strict=True)}))
         self.ack(ns)
 
 

@@ -123,16 +123,20 @@ class MonitorNode(Participant):
                                lambda topic: offered_qos(self, topic))
         self.bag_path = self.bag.path
         self.summary_path = self.bag_path.parent / f"{self.bag_path.name}_summary.json"
+        # in another process than sim_node and bridge_node: what they publish in a coupling step comes as a record
+        by_record = {t for held in topics.RECORDS.values() for t in held} if self.intra is None else set()
         for topic, cls in recorded.items():
-            if topic in OWN_OUTPUTS or (self.intra is None and topic in topics.BRIDGE_RECORDED):
+            if topic in OWN_OUTPUTS or topic in by_record:
                 continue
             if self.intra is not None and topic in IN_PROCESS:
                 self.intra.subscribe(self.full(topic), lambda msg, t=topic: self.on_message(t, msg))
             else:
                 self.create_subscription(cls, topic, lambda data, t=topic: self.on_raw(t, data), RECORD_QOS[topic],
                                          raw=True)
-        if self.intra is None:  # bridge_node's four messages of a coupling step come as one
-            self.create_subscription(PointCloud2, topics.BRIDGE_RECORD, self.on_bridge_record, topics.PROTOCOL)
+        if self.intra is None:
+            for record in topics.RECORDS:
+                self.create_subscription(PointCloud2, record, lambda msg, r=record: self.on_record(r, msg),
+                                         topics.PROTOCOL)
         self.ready([])  # its outputs are for outside tools, which it does not wait for
 
     def on_raw(self, topic: str, data: bytes) -> None:
@@ -143,9 +147,10 @@ class MonitorNode(Participant):
         """A message of a node of this process, by call: recorded as its CDR (bagfiles/cdr.py)."""
         self.take(topic, serialize(msg, self.bag.topics[self.full(topic)]), msg)
 
-    def on_bridge_record(self, msg: PointCloud2) -> None:
-        """bridge_node's messages of one coupling step (from another process), taken one by one as published."""
-        for topic, data in self.decode(record_of, msg, topics.BRIDGE_RECORD, topics.BRIDGE_RECORDED).items():
+    def on_record(self, record: str, msg: PointCloud2) -> None:
+        """sim_node's or bridge_node's messages of one coupling step (from another process), taken one by one
+        in the order they were published."""
+        for topic, data in self.decode(record_of, msg, record, topics.RECORDS[record]).items():
             self.take(topic, data)
 
     def take(self, topic: str, data: bytes, msg: object | None = None) -> None:

@@ -21,10 +21,11 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import String
 
 from ..bagfiles import check_bag_dir, repair_left_by
+from ..bagfiles.cdr import clock_cdr, joint_state_cdr
 from ..model.errors import ConfigError, SolverError
 from ..model.limits import check_pass_counts
 from ..model.partition import coupling_steps
@@ -47,6 +48,7 @@ from .messages import (
     announcement_msg,
     end_msg,
     ready_of,
+    record_msg,
     stamp,
     step_msg,
     summary_of,
@@ -86,7 +88,7 @@ CHILD_CHECK_S = 0.02  # how often the wait loops look for participants that died
 # publishers one twin has on each of its topics: one more is another twin in this namespace or a stray node
 OWN_PUBLISHERS = {topics.RUN: 1, topics.STEP: 1, topics.END_TOPIC: 1, topics.ACK: 4, topics.READY: 4,
                   topics.INTERFACE: 1, topics.CONTACT: 1, topics.DEFLECTION: 1, topics.DEFLECTION_PEAK: 1,
-                  topics.STRAIN: 1, topics.FACTORS: 1, topics.SUMMARY: 1, topics.BRIDGE_RECORD: 1,
+                  topics.STRAIN: 1, topics.FACTORS: 1, topics.SUMMARY: 1, topics.SIM_RECORD: 1, topics.BRIDGE_RECORD: 1,
                   topics.DECK_ACCELERATION: 1, topics.MONITOR_DECK_ACCELERATION: 1}
 
 
@@ -111,6 +113,7 @@ class SimNode(Node):
         self.step_pub = self.create_publisher(JointState, topics.STEP, topics.PROTOCOL)
         self.end_pub = self.create_publisher(JointState, topics.END_TOPIC, topics.PROTOCOL)
         self.run_pub = self.create_publisher(String, topics.RUN, topics.LATCHED)
+        self.record_pub = self.create_publisher(PointCloud2, topics.SIM_RECORD, topics.PROTOCOL)
         self.acks: dict[tuple[AckKind, int], set[Role]] = {}
         self.readies: dict[Role, Ready] = {}
         self.summary: dict | None = None
@@ -225,8 +228,9 @@ class Graph:
         """Until every role has sent its handshake and sim_node's publishers are matched (no stall at step
         0); then every participant must hold sim_node's scenario and bridge and vehicle one structure model."""
         sim = self.sim
-        own = {sim.step_pub: 2 - local_subscribers(self.intra, sim.step_pub), sim.end_pub: len(PARTICIPANTS),
-               sim.run_pub: 0}
+        own = {sim.step_pub: 1 - local_subscribers(self.intra, sim.step_pub),  # the train's
+               sim.record_pub: 0 if self.intra else 1,  # the monitor's, in another process
+               sim.end_pub: len(PARTICIPANTS), sim.run_pub: 0}
 
         def ready() -> bool:
             return (set(sim.readies) >= set(PARTICIPANTS)
@@ -313,8 +317,12 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
         if pace.factor > 0:
             due = pace.due(step * system.dt)
             graph.spin_until(lambda due=due: time.monotonic() >= due, timeout, lambda: "")
-        publish(graph.intra, sim.clock_pub, Clock(clock=stamp(end_ns)))  # first: no message of the step is ahead
-        publish(graph.intra, sim.step_pub, step_msg(Step(sim.run_id, index, n, end_ns)))
+        clock, order = Clock(clock=stamp(end_ns)), step_msg(Step(sim.run_id, index, n, end_ns))
+        publish(graph.intra, sim.clock_pub, clock)  # first: no message of the step is ahead of it
+        publish(graph.intra, sim.step_pub, order)
+        if graph.intra is None:  # a monitor in another process: one delivery instead of two
+            sim.record_pub.publish(record_msg(end_ns, {topics.CLOCK: clock_cdr(clock),
+                                                       topics.STEP: joint_state_cdr(order)}))
         graph.wait_acks((AckKind.STEP, end_ns), timeout, f"step {index} (t = {end_ns / 1e9:.4f} s)")
         step += n
         if step / system.n_steps >= next_report:

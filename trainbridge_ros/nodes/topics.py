@@ -29,9 +29,11 @@ STRAIN_MEASURED = "bridge/strain_measured"  # replay_node's default output
 FACTORS = "monitor/factors"
 MONITOR_DECK_ACCELERATION = "monitor/deck_acceleration"  # the EN 1990 filtered deck acceleration, peak and now
 SUMMARY = "monitor/summary"
-# bridge_node's messages of one coupling step in one, for a monitor in another process (hidden; docs/interfaces.md)
+# what sim_node and bridge_node publish in one coupling step, each in one message for a monitor in another
+# process (hidden; docs/interfaces.md): record topic -> the topics it holds, in order
+SIM_RECORD = "_record/sim"
 BRIDGE_RECORD = "_record/bridge"
-BRIDGE_RECORDED = (CONTACT, DEFLECTION, DEFLECTION_PEAK, DECK_ACCELERATION)
+RECORDS = {SIM_RECORD: (CLOCK, STEP), BRIDGE_RECORD: (CONTACT, DEFLECTION, DEFLECTION_PEAK, DECK_ACCELERATION)}
 
 # transient-local so a participant in another process that matches late still gets what it missed
 PROTOCOL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
