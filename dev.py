@@ -96,6 +96,7 @@ def main() -> int:
         sh(BIN / "trainbridge", "report", "--out", "docs")
     else:
         sh(PY, "benchmarks/bench_core.py")
+        sh(PY, "benchmarks/bench_paper_floor.py")
         sh(PY, "benchmarks/bench_memory.py")
         sh(PY, "benchmarks/bench_sweep.py")
         sh(PY, "benchmarks/bench_graph.py")

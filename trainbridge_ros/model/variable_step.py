@@ -74,23 +74,20 @@ def snapshot(ss: core.StructureState, vs: core.VehicleState, ex: core.Extremes) 
 
 
 @nb.njit(cache=True)
+def copy_fields(src: tuple, dst: tuple) -> None:
+    """dst's arrays = src's, field by field in place (every field of the state and of the extremes is a float
+    array, so a field added to either is copied without a change here)."""
+    for i in range(len(src)):
+        dst[i][:] = src[i]
+
+
+@nb.njit(cache=True)
 def copy_state(ss: core.StructureState, vs: core.VehicleState, ex: core.Extremes, to_ss: core.StructureState,
                to_vs: core.VehicleState, to_ex: core.Extremes) -> None:
     """to_* = the state and running extremes (element by element, in place)."""
-    to_ss.u[:] = ss.u
-    to_ss.v[:] = ss.v
-    to_ss.a[:] = ss.a
-    to_vs.z[:] = vs.z
-    to_vs.zd[:] = vs.zd
-    to_vs.zdd[:] = vs.zdd
-    to_vs.P[:] = vs.P
-    to_vs.p_older[:] = vs.p_older
-    to_ex.deck_max[:] = ex.deck_max
-    to_ex.deck_acc_max[:] = ex.deck_acc_max
-    to_ex.body_acc_max[:] = ex.body_acc_max
-    to_ex.wheel_hi[:] = ex.wheel_hi
-    to_ex.wheel_lo[:] = ex.wheel_lo
-    to_ex.deck_rot_max[:] = ex.deck_rot_max
+    copy_fields(ss, to_ss)
+    copy_fields(vs, to_vs)
+    copy_fields(ex, to_ex)
 
 
 @nb.njit(cache=True)

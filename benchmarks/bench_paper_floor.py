@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""What stands between the paper case and 40x real time (issue 11), in two measurements.
+
+1. The reference: every reported factor at dt = 1e-4 s (the shipped step, the issue's reference) and at finer
+   steps down to 6.25e-6 s, at 290 and 310 km/h, and how far the shipped step's result lies from the finest.
+   The issue asks for "every reported factor within 0.3 % of today's dt 1e-4 result"; if the shipped step is
+   itself further than that from the converged value, a more accurate method fails that bound.
+2. The cost of one step by part (each kernel of core.run_steps timed alone in a compiled loop on the paper
+   case's operators, mid-pass state) against the whole step timed in the solver, and the budget per step that
+   40x real time leaves at the shipped step.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from typing import NamedTuple
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads OpenBLAS
+
+import numba as nb
+
+from trainbridge_ros import api
+from trainbridge_ros.model import core
+from trainbridge_ros.model.solver import CoupledStepper, allocate, run
+from trainbridge_ros.model.system import build_system
+
+FACTORS = ("impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m")
+SPEEDS_KMH = (150.0, 290.0, 310.0)  # 150: the unloading is below 100 %
+TIME_STEPS_S = (1e-4, 5e-5, 2.5e-5, 1.25e-5, 6.25e-6)
+TARGET_REAL_TIME = 40.0
+KERNEL_CALLS = 20_000
+
+
+class Extra(NamedTuple):
+    """What the part kernels need besides the structure's operators and state."""
+
+    vo: core.VehicleOperators
+    wheels: core.Wheels
+
+
+def reference_convergence() -> None:
+    """Every factor against the finest step, and the shipped step's distance from it."""
+    for speed in SPEEDS_KMH:
+        rows = {}
+        for dt in TIME_STEPS_S:
+            sc = api.load("single_span", {"train.speed_kmh": speed, "solver.time_step_s": dt})
+            rows[dt] = run(build_system(sc), history="none").metrics
+        finest = rows[TIME_STEPS_S[-1]]
+        print(f"{speed:.0f} km/h, each factor against dt = {TIME_STEPS_S[-1]:g} s:")
+        for dt, m in rows.items():
+            diffs = ", ".join(f"{k} {m[k]:.5g} ({100 * (m[k] - finest[k]) / finest[k]:+.3f} %)" for k in FACTORS)
+            print(f"  dt = {dt:<8g} {diffs}", flush=True)
+
+
+@nb.njit
+def _predict(n, c, so, ss, vs, sw, w):
+    core.wheel_shapes(so, w.wheels.x0, 50.0, sw.loc_old, sw.shp_old)
+    for _ in range(n):
+        core.structure_predict(c, so, ss, sw.loc_old, sw.shp_old, vs.P, sw.work, sw.u_lin)
+
+
+@nb.njit
+def _band_solve(n, c, so, ss, vs, sw, w):
+    for _ in range(n):
+        core.structure_solve(so, sw.u_lin)
+
+
+@nb.njit
+def _vehicle_predict(n, c, so, ss, vs, sw, w):
+    for _ in range(n):
+        core.vehicle_predict(c, w.vo, vs, sw.vwork, sw.z_lin)
+
+
+@nb.njit
+def _shapes(n, c, so, ss, vs, sw, w):
+    for k in range(n):
+        core.wheel_shapes(so, w.wheels.x0, 50.0 + 1e-3 * k, sw.loc, sw.shp)
+        core.interior_flexibilities(so, w.wheels.x0, 50.0 + 1e-3 * k, sw.loc, sw.flex)
+
+
+@nb.njit
+def _flexibility(n, c, so, ss, vs, sw, w):
+    core.wheel_shapes(so, w.wheels.x0, 50.0, sw.loc, sw.shp)
+    for _ in range(n):
+        core.structure_flexibility(so, sw.loc, sw.shp, sw.flex, 1.0 + c.alpha, w.wheels.band, sw.blocks, sw.Q)
+        core.add_vehicle_flexibility(w.vo, w.wheels.band, sw.Q)
+
+
+@nb.njit
+def _correct(n, c, so, ss, vs, sw, w):
+    core.wheel_shapes(so, w.wheels.x0, 50.0, sw.loc, sw.shp)
+    u, v, a = ss.u.copy(), ss.v.copy(), ss.a.copy()
+    for _ in range(n):
+        core.structure_correct(c, so, sw.loc, sw.shp, vs.P, sw.u_lin, ss)
+    ss.u[:] = u
+    ss.v[:] = v
+    ss.a[:] = a
+
+
+PARTS: tuple[tuple[str, Callable[..., None]], ...] = (
+    ("structure predictor (M/C products + band solve)", _predict),
+    ("  of which the band solve alone", _band_solve),
+    ("vehicle predictor", _vehicle_predict),
+    ("wheel shapes + interior flexibility", _shapes),
+    ("contact flexibility (structure + vehicle)", _flexibility),
+    ("structure correction + state update", _correct),
+)
+
+
+def step_parts() -> None:
+    """Each kernel's cost per call on the paper case against the whole step and the 40x budget."""
+    system = build_system(api.load("single_span", {"train.speed_kmh": 310.0}))
+    whole = float("inf")
+    for _ in range(3):  # the first pass in a process also loads the compiled kernels
+        stepper = CoupledStepper(system)
+        t0 = time.thread_time()
+        stepper.advance(system.n_steps, allocate(system, 0), 0, 1)
+        whole = min(whole, (time.thread_time() - t0) / system.n_steps)
+    stepper = CoupledStepper(system)
+    stepper.advance(3000, allocate(system, 0), 0, 1)  # a mid-pass state: every wheel on the rail, loads moving
+    so, vo = stepper.kernel_ops
+    c, wheels = stepper.structure_ops.coeffs, stepper.wheels
+    ss, vs = stepper.structure_state, stepper.vehicle_state
+    sw = core.step_work(wheels.x0.size, ss.u.size, vs.z.size, wheels.band)
+    extra = Extra(vo, wheels)
+    budget = system.dt / TARGET_REAL_TIME
+    print(f"paper case, 310 km/h: {ss.u.size} structure DOFs, {vs.z.size} vehicle DOFs, {wheels.x0.size} wheels, "
+          f"dt = {system.dt:g} s; load average {os.getloadavg()[0]:.1f}")
+    print(f"  whole step in the solver (best of 3 passes, stepping thread): {whole * 1e6:.2f} us "
+          f"({system.dt / whole:.1f}x real time)")
+    print(f"  {TARGET_REAL_TIME:.0f}x real time at this step leaves {budget * 1e6:.2f} us per step")
+    total = 0.0
+    for name, kernel in PARTS:
+        kernel(10, c, so, ss, vs, sw, extra)  # compile and warm
+        best = min(_timed(kernel, c, so, ss, vs, sw, extra) for _ in range(5))
+        if not name.startswith("  "):
+            total += best
+        print(f"  {name:<50} {best * 1e6:6.2f} us  ({best / budget:.1f}x the whole budget)", flush=True)
+    print(f"  sum of the parts timed alone: {total * 1e6:.2f} us")
+
+
+def _timed(kernel: Callable[..., None], *args: object) -> float:
+    t0 = time.perf_counter()
+    kernel(KERNEL_CALLS, *args)
+    return (time.perf_counter() - t0) / KERNEL_CALLS
+
+
+if __name__ == "__main__":
+    step_parts()
+    reference_convergence()
