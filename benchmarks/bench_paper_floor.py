@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
-"""What stands between the paper case and 40x real time (issue 11), in two measurements.
+"""What stands between the paper case and 40x real time (issue 11), in three measurements.
 
 1. The reference: every reported factor at dt = 1e-4 s (the shipped step, the issue's reference) and at finer
    steps down to 6.25e-6 s, at 290 and 310 km/h, and how far the shipped step's result lies from the finest.
    The issue asks for "every reported factor within 0.3 % of today's dt 1e-4 result"; if the shipped step is
    itself further than that from the converged value, a more accurate method fails that bound.
-2. The cost of one step by part (each kernel of core.run_steps timed alone in a compiled loop on the paper
+2. bench_core's routes to a faster paper case, each factor against the shipped run and against the converged
+   one (twice the rail mesh, the finest step).
+3. The cost of one step by part (each kernel of core.run_steps timed alone in a compiled loop on the paper
    case's operators, mid-pass state) against the whole step timed in the solver, and the budget per step that
    40x real time leaves at the shipped step.
 """
@@ -13,8 +15,10 @@
 from __future__ import annotations
 
 import os
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import NamedTuple
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy loads OpenBLAS
@@ -26,11 +30,17 @@ from trainbridge_ros.model import core
 from trainbridge_ros.model.solver import CoupledStepper, allocate, run
 from trainbridge_ros.model.system import build_system
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_core import PAPER_ROUTES  # noqa: E402 - beside this file
+
 FACTORS = ("impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m")
 SPEEDS_KMH = (150.0, 290.0, 310.0)  # 150: the unloading is below 100 %
 TIME_STEPS_S = (1e-4, 5e-5, 2.5e-5, 1.25e-5, 6.25e-6)
 TARGET_REAL_TIME = 40.0
 KERNEL_CALLS = 20_000
+# the converged reference: twice the shipped rail mesh (4 per bay is 0.18 % from 8 in docs/validation.md) at the
+# finest step of TIME_STEPS_S
+CONVERGED = {"track.rail_elements_per_segment": 8, "solver.time_step_s": TIME_STEPS_S[-1]}
 
 
 class Extra(NamedTuple):
@@ -40,13 +50,15 @@ class Extra(NamedTuple):
     wheels: core.Wheels
 
 
+def factors(overrides: dict[str, object]) -> dict[str, float]:
+    """The metrics of single_span with these overrides (no history kept)."""
+    return run(build_system(api.load("single_span", overrides)), history="none").metrics
+
+
 def reference_convergence() -> None:
     """Every factor against the finest step, and the shipped step's distance from it."""
     for speed in SPEEDS_KMH:
-        rows = {}
-        for dt in TIME_STEPS_S:
-            sc = api.load("single_span", {"train.speed_kmh": speed, "solver.time_step_s": dt})
-            rows[dt] = run(build_system(sc), history="none").metrics
+        rows = {dt: factors({"train.speed_kmh": speed, "solver.time_step_s": dt}) for dt in TIME_STEPS_S}
         finest = rows[TIME_STEPS_S[-1]]
         print(f"{speed:.0f} km/h, each factor against dt = {TIME_STEPS_S[-1]:g} s:")
         for dt, m in rows.items():
@@ -147,6 +159,20 @@ def _timed(kernel: Callable[..., None], *args: object) -> float:
     return (time.perf_counter() - t0) / KERNEL_CALLS
 
 
+def routes_against_converged() -> None:
+    """bench_core's paper-case routes, each factor against the shipped run and against the converged one."""
+    for speed in SPEEDS_KMH:
+        converged = factors({"train.speed_kmh": speed, **CONVERGED})
+        shipped = factors({"train.speed_kmh": speed})
+        print(f"{speed:.0f} km/h, % change against the shipped run / against the converged one ({CONVERGED}):")
+        for label, overrides in PAPER_ROUTES:
+            m = factors({**overrides, "train.speed_kmh": speed})
+            diffs = ", ".join(f"{k} {100 * (m[k] - shipped[k]) / shipped[k]:+.2f} / "
+                              f"{100 * (m[k] - converged[k]) / converged[k]:+.2f}" for k in FACTORS)
+            print(f"  {label}: {diffs}", flush=True)
+
+
 if __name__ == "__main__":
-    step_parts()
     reference_convergence()
+    routes_against_converged()
+    step_parts()
