@@ -15,7 +15,7 @@ import pytest
 from test_faults_bag import MOUNTS, _unmount, read_only_dir, small_disk  # noqa: F401 - the fixture unmounts
 
 from trainbridge_ros import api
-from trainbridge_ros.model import solver
+from trainbridge_ros.model import history, solver
 from trainbridge_ros.model.errors import ConfigError, HistoryError, SolverError
 from trainbridge_ros.model.history import NO_HISTORY, STATE_FILE, load_history, open_history
 from trainbridge_ros.model.system import build_system
@@ -216,6 +216,21 @@ def test_a_disk_too_small_for_the_history_is_refused_before_any_work(tmp_path, c
                f"solver.history_path={disk / 'h'}"], capsys)
     assert "needs 3.3 MB" in err and "solver.record_every" in err
     assert list(disk.iterdir()) == []
+
+
+def test_a_memory_history_the_machine_cannot_hold_is_refused_before_any_work(tmp_path, capsys, monkeypatch,
+                                                                            in_memory):
+    """numpy commits the zeroed rows only as they are written: without the check a pass too long for the
+    machine's memory would be killed part-way, after minutes of work."""
+    need = sum(getattr(in_memory, name).nbytes for name in ROWS)  # what the kept rows take
+    monkeypatch.setattr(history, "available_memory_bytes", lambda: need - 1)
+    err = bad(["--out", str(tmp_path / "out")], capsys)
+    assert "solver.history = 'memory'" in err and f"needs {need / 1e6:.0f} MB" in err
+    assert "solver.record_every >= 2" in err and "solver.history: stream" in err
+    assert not [p for p in (tmp_path / "out").rglob("*") if p.is_file()]  # nothing written
+    monkeypatch.setattr(history, "available_memory_bytes", lambda: need // 2 + 1)  # what the advice leaves
+    res = api.run(api.load("single_span", {"solver.record_every": 2}))
+    assert res.metrics == in_memory.metrics
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl_c", "sigterm"])

@@ -87,7 +87,9 @@ class MemoryHistory:
 
     def __init__(self, system: System) -> None:
         self.system = system
-        self.out = allocate(system, system.n_steps // system.scenario["solver.record_every"])
+        n_rows = system.n_steps // system.scenario["solver.record_every"]
+        check_memory(system, n_rows * DTYPE.itemsize * sum(max(n, 1) for n in row_columns(system).values()))
+        self.out = allocate(system, n_rows)
         self.rows = 0
 
     def buffers(self, n_steps: int) -> tuple[dict[str, np.ndarray], int]:
@@ -397,6 +399,31 @@ def check_target(folder: Path, overwrite: bool, need_bytes: int) -> None:
         raise ConfigError(PATH_KEY, str(folder), f"a disk with room for the history: it needs {need_bytes / 1e6:.1f} "
                           f"MB, {free / 1e6:.1f} MB are free there; keep fewer rows (solver.record_every) or "
                           "choose another disk")
+
+
+def available_memory_bytes() -> int | None:
+    """MemAvailable of /proc/meminfo (what can be allocated without swapping), None where there is none."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        return None
+    return None
+
+
+def check_memory(system: System, need_bytes: int) -> None:
+    """Refuse, before any step, a history kept in memory that the machine cannot hold: numpy's zeroed arrays
+    are committed only as the rows are written, so it would otherwise fail (or be killed) part-way through."""
+    free = available_memory_bytes()
+    if free is None or need_bytes <= free:
+        return
+    every = system.scenario["solver.record_every"]
+    raise ConfigError("solver.history", MEMORY, f"a history this machine can hold: one row every {every} of "
+                      f"{system.n_steps} steps kept in memory needs {need_bytes / 1e6:.0f} MB, {free / 1e6:.0f} MB "
+                      f"are available; keep fewer rows (solver.record_every >= {every * -(-need_bytes // free)}) "
+                      "or stream them to disk (solver.history: stream)", system.scenario.source)
 
 
 def open_history(system: System, chunk_steps: int, choice: str | None = None) -> MemoryHistory:
