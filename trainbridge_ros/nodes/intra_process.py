@@ -1,9 +1,9 @@
 """Deliveries between the nodes of one process without DDS, as ROS 2's intra-process communication does.
 
 In `sim.mode: one_process` sim_node and every participant share a process. A message one of them publishes
-still goes out on its topic (the monitor records it from there, outside tools see it); the nodes of the
-process that need it get the same message object by a call instead of a DDS delivery, and the
-acknowledgements go to sim_node by a call. A DDS delivery in one process costs a hand-over to the
+still goes out on its topic for outside tools (see publish() for when it is not handed to DDS); the nodes of
+the process that need it, the monitor included, get the same message object by a call instead of a DDS
+delivery, and the acknowledgements go to sim_node by a call. A DDS delivery in one process costs a hand-over to the
 middleware's threads and back (about 0.2 ms per message on this 2-core machine under load), which was most
 of the graph's overhead per coupling step. Deliveries are queued and run by sim_node's loop in the order
 published, one callback at a time, never inside the publisher's own callback.
