@@ -3,7 +3,8 @@
 
 Single-span pass at 310 km/h, dt = 1e-4 s, coupling every coupling.substeps steps, for the paper case
 and a 10-car train; targets: one process >= 0.5, separate processes >= 0.3 of the monolithic solver's
-real-time factor measured in the same run. Median of REPEATS runs each; the graph's figure is sim time
+real-time factor, each graph run against the monolithic run just before it (median of REPEATS ratios:
+the load of a shared machine moves within a minute); the graph's figure is sim time
 over wall time from its first step to its last acknowledgement (start-up and bag closing excluded), as
 sim_node reports it. Runs on a private ROS domain, localhost only.
 """
@@ -75,13 +76,21 @@ def main(argv: list[str] | None = None) -> None:
         if n_cars not in cars:
             continue
         overrides = train_overrides(n_cars)
-        mono = statistics.median(monolithic_rtf(overrides) for _ in range(REPEATS))
-        print(f"  {name}: monolithic solver      real-time factor {mono:6.2f}")
+        # interleaved: a shared machine's load moves within a minute, so each graph run is set against the
+        # monolithic run just before it, and the median is taken of those ratios
+        monos, runs = [], {mode: [] for mode in TARGETS}
+        for _ in range(REPEATS):
+            monos.append(monolithic_rtf(overrides))
+            for mode in TARGETS:
+                rtf, size = graph_run(mode, overrides)
+                runs[mode].append((rtf, rtf / monos[-1], size))
+        print(f"  {name}: monolithic solver      real-time factor {statistics.median(monos):6.2f} "
+              f"({', '.join(f'{m:.2f}' for m in monos)})")
         for mode, target in TARGETS.items():
-            runs = [graph_run(mode, overrides) for _ in range(REPEATS)]
-            rtf = statistics.median(r for r, _ in runs)
-            print(f"  {name}: graph, {mode:13s}  real-time factor {rtf:6.2f}: {rtf / mono:.3f} of the monolithic "
-                  f"solver (target >= {target:g}); bag {runs[0][1] / 1e6:.2f} MB per simulated s")
+            rtf, ratio = (statistics.median(r[i] for r in runs[mode]) for i in (0, 1))
+            print(f"  {name}: graph, {mode:13s}  real-time factor {rtf:6.2f}: {ratio:.3f} of the monolithic "
+                  f"solver (target >= {target:g}; each run {', '.join(f'{r[1]:.3f}' for r in runs[mode])}); "
+                  f"bag {runs[mode][0][2] / 1e6:.2f} MB per simulated s")
         _, packed = graph_run("one_process", overrides, "zstd")
         print(f"  {name}: bag with monitor.bag_compression: zstd: {packed / 1e6:.2f} MB per simulated s")
     print(f"load average at the end {load_average()}")
