@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from fixtures.runner_workers import COLUMNS, slow_steps, square, toy_cases
+from process_helpers import descendants, wait_gone
 
 from trainbridge_ros import api
 from trainbridge_ros.runner import (
@@ -144,27 +145,6 @@ def test_a_plain_progress_callback_gets_whole_counts_only(tmp_path):
     assert sorted(seen) == [(1, 2), (2, 2)] and all(isinstance(d, int) for d, _ in seen)
 
 
-def wait_gone(pids: set[int], timeout_s: float = 10.0) -> set[int]:
-    """The pids still alive after waiting up to timeout_s."""
-    end = time.monotonic() + timeout_s
-    while pids and time.monotonic() < end:
-        pids = {p for p in pids if Path(f"/proc/{p}").exists() and "Z" not in _proc_state(p)}
-        time.sleep(0.1)
-    return pids
-
-
-def _proc_state(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        return "Z"
-
-
-def children(pid: int) -> set[int]:
-    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
-    return {int(p) for p in out.split()}
-
-
 def test_sigterm_stops_every_worker_keeps_rows_and_resume_finishes(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
     proc = subprocess.Popen([sys.executable, str(FIXTURE), str(tmp_path), "2"], env=env)
@@ -173,8 +153,8 @@ def test_sigterm_stops_every_worker_keeps_rows_and_resume_finishes(tmp_path):
         while time.monotonic() < end and (not (tmp_path / "cases.csv").exists()
                                           or len((tmp_path / "cases.csv").read_text().splitlines()) < 3):
             time.sleep(0.05)
-        workers = children(proc.pid)
-        assert len(workers) >= 2
+        workers = descendants(proc.pid)
+        assert len(workers) >= 4  # the fork server, the resource tracker and the two workers forked
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 130
     finally:
@@ -183,9 +163,30 @@ def test_sigterm_stops_every_worker_keeps_rows_and_resume_finishes(tmp_path):
     assert state(tmp_path)["status"] == INCOMPLETE
     stored = (tmp_path / "cases.csv").read_text().splitlines()
     assert 3 <= len(stored) < 9 and all(line.endswith(tuple("0123456789")) for line in stored[1:])
+    # every worker was forked from the fork server after it ran the pool's warm-up (fixtures: mark_warm)
+    assert all(line.endswith(",1.0") for line in stored[1:]), stored
     rerun = subprocess.run([sys.executable, str(FIXTURE), str(tmp_path), "1"], env=env, timeout=60)
     assert rerun.returncode == 0 and state(tmp_path)["status"] == COMPLETE
     assert state(tmp_path)["resumed"] == len(stored) - 1 and state(tmp_path)["ok"] == 8
+
+
+def test_a_killed_parent_takes_every_worker_and_the_fork_server_with_it(tmp_path):
+    """kill -9 of the parent runs no cleanup: the fork server sees its keep-alive pipe close and stops, and each
+    worker dies with the server (PR_SET_PDEATHSIG); a worker holding that pipe open would have kept both alive."""
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
+    proc = subprocess.Popen([sys.executable, str(FIXTURE), str(tmp_path), "2"], env=env)
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and (not (tmp_path / "cases.csv").exists()
+                                          or len((tmp_path / "cases.csv").read_text().splitlines()) < 2):
+            time.sleep(0.05)
+        below = descendants(proc.pid)
+        assert len(below) >= 4  # the fork server, the resource tracker and the two workers
+        proc.kill()
+        proc.wait(timeout=10)
+    finally:
+        proc.kill()
+    assert wait_gone(below) == set()
 
 
 def physics_cases() -> list[Case]:

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from process_helpers import descendants
 
 from trainbridge_ros import api
 from trainbridge_ros.runner.workers import scenario_metrics
@@ -127,8 +128,7 @@ def test_ctrl_c_stops_every_worker_and_marks_the_sweep_incomplete(tmp_path):
         while time.monotonic() < end and (not (out / "cases.csv").exists()
                                           or len((out / "cases.csv").read_text().splitlines()) < 2):
             time.sleep(0.1)  # interrupt once a speed is stored and the others are running
-        workers = {int(p) for p in subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
-                                                    text=True).stdout.split()}
+        workers = descendants(proc.pid)  # the fork server, the resource tracker and the workers it forked
         os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole process group
         _, err = proc.communicate(timeout=30)
     finally:
@@ -139,7 +139,7 @@ def test_ctrl_c_stops_every_worker_and_marks_the_sweep_incomplete(tmp_path):
     end = time.monotonic() + 10
     while time.monotonic() < end and any(Path(f"/proc/{p}").exists() for p in workers):
         time.sleep(0.1)
-    assert len(workers) >= 2 and not [p for p in workers if Path(f"/proc/{p}").exists()]
+    assert len(workers) >= 4 and not [p for p in workers if Path(f"/proc/{p}").exists()]
     assert json.loads((out / "cases.state.json").read_text())["status"] == "incomplete"
     assert not (out / "sweep.csv").exists()
     stored = (out / "cases.csv").read_text().splitlines()[1:]

@@ -8,7 +8,6 @@ after one died) and `close()`.
 from __future__ import annotations
 
 import ctypes
-import multiprocessing
 import os
 import signal
 import sys
@@ -18,6 +17,7 @@ from typing import Any, Protocol
 
 from threadpoolctl import threadpool_limits
 
+from . import fork_server
 from .errors import SchedulerUnreachableError
 
 BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
@@ -89,11 +89,13 @@ class InlinePool(_Context):
 
 
 def _worker_init() -> None:
-    """In each pool worker: leave Ctrl-C to the parent (it stops the pool) and die with the parent."""
+    """In each pool worker: leave Ctrl-C to the parent (it stops the pool) and die with the fork server, which
+    stops when the parent has gone (fork_server.detach_worker)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    fork_server.detach_worker()
     if sys.platform.startswith("linux"):
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        if os.getppid() == 1:  # the parent died before prctl took effect
+        if os.getppid() == 1:  # the server died before prctl took effect
             os._exit(1)
 
 
@@ -124,11 +126,11 @@ class OneBlasThread:
 
 
 class LocalPool(_Context):
-    """A spawn-context process pool with one BLAS thread per worker (see `OneBlasThread`).
+    """A process pool forked from the fork server (fork_server.py), one BLAS thread per worker (`OneBlasThread`).
 
     Two workers on two cores then run at about twice one worker's pace, where each worker's own BLAS
-    threads would oversubscribe the cores. Use as a context manager: the environment stays pinned while
-    the pool can start workers (a spawn pool starts them as cases are submitted).
+    threads would oversubscribe the cores. The server is started here (it imports and runs `warm_up` while
+    the caller goes on) and forks the workers as cases are submitted. Use as a context manager.
     """
 
     progress_channel = "files"  # workers report a case's progress in files (runner/case_progress.py)
@@ -137,27 +139,18 @@ class LocalPool(_Context):
         if workers < 1:
             raise ValueError(f"workers = {workers}: at least 1")
         self.slots = workers
-        if warm_up is not None:
-            warm_up()  # compiled code goes to the on-disk cache once, and every worker loads it from there
         self._pin = OneBlasThread()
-        self._pin.set()
+        self._pin.set()  # before the server starts: it and every worker forked from it keep this environment
+        if not fork_server.start(warm_up) and warm_up is not None:
+            warm_up()  # a server started without it: compile a cold cache here once, each worker loads it
         self._executor = self._start()
 
     def _start(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(self.slots, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_worker_init)
+        return ProcessPoolExecutor(self.slots, mp_context=fork_server.context(), initializer=_worker_init)
 
     def submit(self, fn: Callable[[Any], Any], case: Any) -> Future:
-        # A spawn pool starts its workers inside submit. Started with SIGINT blocked, a worker is born with
-        # it blocked, so a terminal's Ctrl-C (sent to the whole process group) during its start-up reaches
-        # only the parent, which then stops the pool; the parent gets its pending SIGINT once unblocked.
-        if not hasattr(signal, "pthread_sigmask"):
-            return self._executor.submit(fn, case)
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
-            return self._executor.submit(fn, case)
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        # Ctrl-C needs no blocking here: the workers are forked from a server born with SIGINT blocked
+        return self._executor.submit(fn, case)
 
     def stop(self) -> None:
         """End every worker now, running cases included, and drop the queued ones."""
