@@ -5,8 +5,9 @@ Prints medians over repeats of the CPU time of the stepping process (the machine
 time, unlike wall time, does not count the time other processes hold the core):
 - cost per step for trains of 2 (the paper case), 10, 20 and 50 cars, and the static reference, this
   checkout against the committed pre-change core (BASELINE_COMMIT, checked out with `git archive` into
-  a temp folder and run in a subprocess), targets: linear in the train, 50 cars <= 0.2 ms per step,
-  static reference <= 10 % of the run;
+  a temp folder and run in a subprocess), over the pass's first steps in both, targets: linear in the train,
+  static reference <= 10 % of the run; and for 50 cars this core's whole pass, target <= 0.2 ms per step (the
+  first steps cost more there: the train settles from its static start, see whole_pass_50_cars);
 - the paper case (single span, 310 km/h, dt = 1e-4 s, the shipped mesh): real-time factor, target >= 40;
   and the routes measured against it, each with every reported factor's change (allowed: 0.3 %): dt = 2e-4 s,
   coarser rail meshes with the element-interior flexibility (track.interior_flexibility), and coarse steps
@@ -104,16 +105,16 @@ def measure(n_cars: int, n_steps: int, config: str, with_static: bool = True,
             "n_dof": system.structure.n_dof, "n_wheels": system.vehicle.n_wheels}
 
 
-def whole_pass_50_cars() -> None:
-    """The 50-car target over the whole pass, this checkout: the table's 200 steps are the pass's first, which
-    cost 0.2-0.45 ms per step on an idle machine while later blocks of the same pass cost 0.16-0.19 ms."""
+def pass_blocks(n_cars: int, block: int = 200) -> list[float]:
+    """CPU seconds per step of each block of `block` steps through one whole pass of this checkout's core (the
+    stepping thread, in this process)."""
     from trainbridge_ros.model.scenario import load_scenario
     from trainbridge_ros.model.solver import CoupledStepper, allocate
     from trainbridge_ros.model.system import build_system
 
-    system = build_system(load_scenario("single_span", train_overrides(50, RAIL_ELEMENTS_PER_BAY)))
+    system = build_system(load_scenario("single_span", train_overrides(n_cars, RAIL_ELEMENTS_PER_BAY)))
     CoupledStepper(system).advance(10, allocate(system, 10), 0, 1)  # compile / load the cache
-    stepper, out, block = CoupledStepper(system), allocate(system, 200), 200
+    stepper, out = CoupledStepper(system), allocate(system, block)
     per_step, done = [], 0
     while done < system.n_steps:
         k = min(block, system.n_steps - done)
@@ -121,9 +122,22 @@ def whole_pass_50_cars() -> None:
         stepper.advance(k, out, 0, 10**9)
         per_step.append((time.thread_time() - t0) / k)
         done += k
-    print(f"  50 cars, the whole pass ({system.n_steps} steps, stepping thread): mean "
-          f"{1e3 * statistics.fmean(per_step):.3f}, median {1e3 * statistics.median(per_step):.3f} ms per step "
-          f"over {len(per_step)} blocks of {block}; first block {1e3 * per_step[0]:.3f} (target <= 0.2)")
+    return per_step
+
+
+def whole_pass_50_cars() -> float:
+    """The 50-car target over a whole pass (BLAS on one thread, fresh process); returns the mean s per step.
+
+    The pass's first ~800 steps cost more than the rest: the contact Newton makes 2.00 updates per step while the
+    train settles from its static start, against 1.04-1.3 once it has (each update about 40 us here; counted with
+    an instrumented copy of run_steps). The same holds for a second stepper in the same process, so it is the
+    physics of the start, not a cold process. The table's 200-step sample sits inside that settling."""
+    blocks = run_in(ROOT, "b.pass_blocks(50)")
+    mean, settled = statistics.fmean(blocks), statistics.median(blocks[5:])
+    print(f"  50 cars, the whole pass ({len(blocks)} blocks of 200 steps, stepping thread): mean "
+          f"{1e3 * mean:.3f} ms per step (target <= 0.2); first 4 blocks (the settling) "
+          f"{', '.join(f'{1e3 * x:.3f}' for x in blocks[:4])}, median of the rest {1e3 * settled:.3f}")
+    return mean
 
 
 def baseline_checkout(commit: str = BASELINE_COMMIT) -> Path:
@@ -137,26 +151,35 @@ def baseline_checkout(commit: str = BASELINE_COMMIT) -> Path:
     return where
 
 
-def measure_in(checkout: Path, n_cars: int, n_steps: int, with_static: bool = True,
-               rail_elements_per_bay: int | None = RAIL_ELEMENTS_PER_BAY) -> dict[str, float]:
-    """measure() run by the trainbridge_ros of `checkout`, in a fresh interpreter with BLAS on one thread (so
-    no idle BLAS thread spins beside the timed set-up and static reference)."""
-    from trainbridge_ros.runner.pools import BLAS_THREAD_VARS  # this checkout's: the child imports only measure()
+def run_in(checkout: Path, call: str) -> object:
+    """What `call` (an expression on this module, imported as b) returns, run by the trainbridge_ros of
+    `checkout` in a fresh interpreter with BLAS on one thread (so no idle BLAS thread spins beside it)."""
+    from trainbridge_ros.runner.pools import BLAS_THREAD_VARS  # this checkout's: the child imports only this file
 
     env = {**os.environ, **dict.fromkeys(BLAS_THREAD_VARS, "1"), "PYTHONPATH": str(checkout)}
     code = (f"import sys, json; sys.path.insert(0, {str(Path(__file__).parent)!r}); import bench_core as b; "
-            f"print(json.dumps(b.measure({n_cars}, {n_steps}, {str(checkout / 'config' / 'single_span.yaml')!r}, "
-            f"{with_static}, {rail_elements_per_bay})))")
+            f"print(json.dumps({call}))")
     out = subprocess.run([sys.executable, "-c", code], env=env, cwd=checkout, capture_output=True, text=True,
                          check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def measure_in(checkout: Path, n_cars: int, n_steps: int, with_static: bool = True,
+               rail_elements_per_bay: int | None = RAIL_ELEMENTS_PER_BAY) -> dict[str, float]:
+    """measure() run by the trainbridge_ros of `checkout` (run_in)."""
+    config = str(checkout / "config" / "single_span.yaml")
+    return run_in(checkout, f"b.measure({n_cars}, {n_steps}, {config!r}, {with_static}, {rail_elements_per_bay})")
+
+
 def scaling() -> dict[int, dict[str, float]]:
+    """The table: each train's first CASES steps in both cores (the speed-up compares the same steps), and for 50
+    cars, where those steps lie in the start's settling (whole_pass_50_cars), this core's whole pass too."""
     base_dir = baseline_checkout()
     print(f"cost per step against the pre-change core ({BASELINE_COMMIT}), CPU time, median of repeats "
-          f"(load average {os.getloadavg()[0]:.1f}):")
-    print("  cars  DOFs wheels |  this us/step  baseline us/step  speed-up | static s (share of a pass) baseline")
+          f"(load average {os.getloadavg()[0]:.1f}); sample: the pass's first steps (2 cars: the whole pass), "
+          "the baseline's 50 cars its first 100:")
+    print("  cars  DOFs wheels  steps |  this us/step  baseline us/step  speed-up | static s (share of a pass) "
+          "baseline")
     mine = {}
     for n_cars, n_steps in CASES.items():
         new = measure_in(ROOT, n_cars, n_steps)
@@ -165,12 +188,16 @@ def scaling() -> dict[int, dict[str, float]]:
         mine[n_cars] = new
         share = new["static"] / (new["static"] + new["per_step"] * new["n_steps_pass"])
         static_old = f"{old['static']:.2f}" if n_cars <= 10 else "not run"
-        print(f"  {n_cars:4d} {new['n_dof']:5d} {new['n_wheels']:6d} | {new['per_step'] * 1e6:12.1f} "
+        print(f"  {n_cars:4d} {new['n_dof']:5d} {new['n_wheels']:6d} {n_steps:6d} | {new['per_step'] * 1e6:12.1f} "
               f"{old['per_step'] * 1e6:17.1f} {old['per_step'] / new['per_step']:8.1f}x | "
               f"{new['static']:.3f} ({100 * share:.1f} %) {static_old}")
+    whole = whole_pass_50_cars()
+    print(f"  {50:4d} {mine[50]['n_dof']:5d} {mine[50]['n_wheels']:6d} {'pass':>6} | {whole * 1e6:12.1f}"
+          f"{'':>17}  (the whole pass: the 50-car figure against the target)")
     per_wheel = [mine[c]["per_step"] / (mine[c]["n_dof"] + mine[c]["n_wheels"]) * 1e9 for c in CASES]
     print(f"  ns per (DOF + wheel) per step: {', '.join(f'{x:.1f}' for x in per_wheel)} (linear: about constant)")
-    print(f"  50 cars: {mine[50]['per_step'] * 1e3:.3f} ms per step (target <= 0.2)")
+    print(f"  50 cars: {whole * 1e3:.3f} ms per step over the whole pass (target <= 0.2); its first "
+          f"{CASES[50]} steps {mine[50]['per_step'] * 1e3:.3f}")
     return mine
 
 
@@ -245,7 +272,6 @@ def sweep() -> None:
 def main() -> None:
     memory_50_cars()  # first: the only child so far, so RUSAGE_CHILDREN is its peak
     scaling()
-    whole_pass_50_cars()
     paper_case()
     sweep()
 

@@ -1,48 +1,121 @@
 #!/usr/bin/env python3
-"""Sweep scaling through the study runner: cases per second on 1 and 2 local workers, and on a 2-worker
-local Dask cluster, with the ratio against one local worker measured in the same run.
+"""Sweep scaling: the wall time of the same user command, `trainbridge sweep ... --workers 1` against
+`--workers 2`, each a fresh process, interleaved so that both see the same background load.
 
-Target (issue 11): 2 workers >= 1.8x one worker, which needs one BLAS thread per worker (the runner pins
-it) and compiled code shared through numba's on-disk cache (warmed once in the parent). Each figure is the
-median of REPEATS timings of the same 16 single-span speeds (dt = 1e-4 s, the shipped default) on a
-pool whose workers have started (about 1.5 CPU-seconds each to import and load the compiled core, paid
-once per sweep), the configurations interleaved so that they share the machine's background load.
+Target (issue 11): 2 workers >= 1.8x one worker, start-up included: the ratio is of whole command wall times.
+Each run is split from the inside (the command runs with its worker wrapped to note when each case started
+and ended, in this module's `timed_metrics`): before the cases (imports, validation, the pool's start: for 2
+workers the fork server's imports and warm-up), the cases (first start to last end), after them (sweep.csv,
+summary, plots), the time workers wait between one case and the next (the parent stores the row, then
+submits), and how long the first worker to finish waits for the last (idle at the end). Medians over
+REPEATS, with the load average of each run. Then a 2-worker local Dask cluster against the local pool on
+the same cases (each on a pool already started).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
-from collections.abc import Callable
-
-from trainbridge_ros import api
-from trainbridge_ros.runner import CaseStore, DaskPool, LocalPool, run_cases, scenario_metrics, warm_solver_cache
-from trainbridge_ros.runner.workers import METRIC_COLUMNS
+from pathlib import Path
 
 REPEATS = 3
-SPEEDS = [float(v) for v in range(150, 391, 16)]  # 16 speeds
+BENCH_DIR = Path(__file__).resolve().parent
+TIMES_VAR = "TRAINBRIDGE_BENCH_CASE_TIMES"  # folder where timed_metrics notes each case's start and end
+# what a user runs: the paper case over the CLI's default speeds, and a longer train over fewer speeds
+SWEEPS = {
+    "paper case, 2 cars, --speeds 20:400:10 (39 speeds)": ["--speeds", "20:400:10"],
+    "4 cars, 120 m approach and exit, --speeds 120:400:20 (15 speeds)": [
+        "--speeds", "120:400:20", "--set", "train.n_cars=4", "--set", "track.approach_length_m=120",
+        "--set", "track.exit_length_m=120"],
+}
 
 
-class UnpinnedPool(LocalPool):
-    """The same pool with each worker's BLAS left at its default threads: what the pinning is measured against."""
+def timed_metrics(case, progress=None):  # noqa: ANN001, ANN201 - the runner's worker signature
+    """scenario_metrics, noting the case's start and end (wall clock, pid) in a file of its own."""
+    from trainbridge_ros.runner import scenario_metrics
 
-    def __init__(self, workers: int) -> None:
-        super().__init__(workers)
-        self._pin.restore()  # workers start at the first submit, so they see the environment as it was
+    start = time.time()
+    result = scenario_metrics(case, progress)
+    note = {"start": start, "end": time.time(), "pid": os.getpid()}
+    (Path(os.environ[TIMES_VAR]) / f"{case.id}.json").write_text(json.dumps(note))
+    return result
+
+
+def child(argv: list[str]) -> int:
+    """The sweep command itself (tools/cli.py), its worker wrapped by timed_metrics; prints its own start."""
+    started = time.time()
+    from trainbridge_ros.tools import cli, sweep
+
+    sweep.scenario_metrics = timed_metrics  # by module name (bench_sweep), so the workers can import it
+    print(json.dumps({"child_start": started}), file=sys.stderr)
+    return cli.main(["sweep", *argv])
+
+
+def one_run(args: list[str], workers: int) -> dict[str, float]:
+    """Wall time of one sweep command and its phases (s)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        times = Path(tmp) / "times"
+        times.mkdir()
+        env = {**os.environ, TIMES_VAR: str(times), "PYTHONPATH": str(BENCH_DIR)}
+        cmd = [sys.executable, "-c", "import sys, bench_sweep; sys.exit(bench_sweep.child(sys.argv[1:]))",
+               *args, "--out", str(Path(tmp) / "out"), "--workers", str(workers)]
+        load = os.getloadavg()[0]
+        t0 = time.time()
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        end = time.time()
+        if proc.returncode != 0:
+            raise RuntimeError(f"sweep exited {proc.returncode}: {proc.stderr[-2000:]}")
+        notes = [json.loads(p.read_text()) for p in times.iterdir()]
+        rows = (Path(tmp) / "out" / "sweep.csv").read_text()
+    first, last = min(n["start"] for n in notes), max(n["end"] for n in notes)
+    by_worker = [sorted((n["start"], n["end"]) for n in notes if n["pid"] == pid) for pid in {n["pid"] for n in notes}]
+    between = sum(b[0] - a[1] for spans in by_worker for a, b in zip(spans[:-1], spans[1:], strict=True))
+    return {"wall": end - t0, "before": first - t0, "cases": last - first, "after": end - last,
+            "idle_at_end": last - min(spans[-1][1] for spans in by_worker), "between": between,
+            "case_sum": sum(n["end"] - n["start"] for n in notes), "load": load, "rows": rows}
+
+
+def report(label: str, runs: list[dict[str, float]]) -> float:
+    med = {k: statistics.median(r[k] for r in runs) for k in ("wall", "before", "cases", "after", "idle_at_end",
+                                                               "between", "case_sum")}
+    loads = ", ".join(format(r["load"], ".1f") for r in runs)
+    print(f"  {label:<10} wall {med['wall']:6.2f} s (min {min(r['wall'] for r in runs):.2f}, max "
+          f"{max(r['wall'] for r in runs):.2f}) = before the cases {med['before']:.2f} + cases {med['cases']:.2f} "
+          f"+ after {med['after']:.2f}; sum of case times {med['case_sum']:.2f} s, workers idle between cases "
+          f"{med['between']:.2f} s in all, at the end {med['idle_at_end']:.2f} s; load averages {loads}")
+    return med["wall"]
+
+
+def scaling(label: str, args: list[str]) -> None:
+    runs: dict[int, list[dict[str, float]]] = {1: [], 2: []}
+    for _ in range(REPEATS):  # interleaved
+        for workers in runs:
+            runs[workers].append(one_run(args, workers))
+    print(f"{label}: `trainbridge sweep {' '.join(args)} --workers N`, median of {REPEATS} (interleaved):")
+    one = report("1 worker", runs[1])
+    two = report("2 workers", runs[2])
+    ratios = [a["wall"] / b["wall"] for a, b in zip(runs[1], runs[2], strict=True)]
+    same = len({r["rows"] for r in runs[1] + runs[2]}) == 1
+    print(f"  2 workers / 1 worker (wall of the command): {one / two:.2f}x (pairs {min(ratios):.2f}-"
+          f"{max(ratios):.2f}; target >= 1.8x); identical sweep.csv in every run: {same}")
 
 
 def started_worker(_: object) -> int:
-    """Load the package and the compiled core, then hold the worker a moment so that each worker gets one."""
-    warm_solver_cache()
+    """Hold a worker a moment so that each worker of the pool gets one (so every worker has started)."""
     time.sleep(0.5)
     return os.getpid()
 
 
-def timed(open_pool: Callable[[], object]) -> tuple[float, list[dict]]:
-    """Wall time of the sweep on a pool whose workers have started (start-up excluded) and its rows."""
-    cases = api.speed_cases(api.load("single_span"), SPEEDS)
+def timed_on(open_pool, cases) -> tuple[float, list[dict]]:  # noqa: ANN001
+    """Wall time of the cases on a pool whose workers have started, and their rows."""
+    from trainbridge_ros.runner import CaseStore, run_cases, scenario_metrics
+    from trainbridge_ros.runner.workers import METRIC_COLUMNS
+
     with tempfile.TemporaryDirectory() as tmp:
         store = CaseStore(tmp)
         store.open(["speed_kmh"], METRIC_COLUMNS, {"tool": "bench"}, resume=False)
@@ -56,45 +129,35 @@ def timed(open_pool: Callable[[], object]) -> tuple[float, list[dict]]:
     return wall, [{k: r[k] for k in METRIC_COLUMNS} for r in outcome.rows]
 
 
-def report(label: str, walls: list[float]) -> float:
-    med = statistics.median(walls)
-    print(f"  {label:<28} median {med:6.2f} s (min {min(walls):.2f}, max {max(walls):.2f}) "
-          f"-> {len(SPEEDS) / med:.2f} cases/s")
-    return med
-
-
-def main() -> None:
-    warm_solver_cache()
-    load = os.getloadavg()[0]
-    print(f"sweep through the runner, workers started: {len(SPEEDS)} single-span speeds, dt = 1e-4 s, "
-          f"median of {REPEATS} (interleaved); load average at start {load:.1f} on {os.cpu_count()} cores")
-    pools = {"one": lambda: LocalPool(1), "two": lambda: LocalPool(2), "unpinned": lambda: UnpinnedPool(2)}
-    walls: dict[str, list[float]] = {key: [] for key in pools}
-    rows: dict[str, list[dict]] = {}
-    for _ in range(REPEATS):  # interleaved, so all see the same background load
-        for key, pool in pools.items():
-            wall, rows[key] = timed(pool)
-            walls[key].append(wall)
-    one = report("1 local worker (baseline)", walls["one"])
-    two = report("2 local workers", walls["two"])
-    unpinned = report("2 workers, BLAS not pinned", walls["unpinned"])
-    print(f"  2 workers / 1 worker: {one / two:.2f}x (target >= 1.8x); unpinned 2 workers / 1 worker: "
-          f"{one / unpinned:.2f}x; identical rows: {rows['one'] == rows['two'] == rows['unpinned']}")
+def dask_against_local() -> None:
     try:
         from distributed import LocalCluster
     except ImportError:
-        print("  dask: distributed not installed, skipped")
+        print("dask: distributed not installed, skipped")
         return
+    from trainbridge_ros import api
+    from trainbridge_ros.runner import DaskPool, LocalPool, warm_solver_cache
+
+    warm_solver_cache()
+    cases = api.speed_cases(api.load("single_span"), [float(v) for v in range(150, 391, 16)])
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        dask_walls, pool_walls = [], []
+        dask, local = [], []
         for _ in range(REPEATS):
-            wall, rows_dask = timed(lambda: DaskPool(cluster.scheduler_address))
-            dask_walls.append(wall)
-            pool_walls.append(timed(lambda: LocalPool(2))[0])
-    dask = report("2-worker local Dask cluster", dask_walls)
-    local = report("2 local workers (again)", pool_walls)
-    print(f"  Dask / 2 local workers: {dask / local:.2f}x the time (target <= 1.10); "
-          f"identical rows: {rows_dask == rows['one']}; load average at end {os.getloadavg()[0]:.1f}")
+            wall, rows_dask = timed_on(lambda: DaskPool(cluster.scheduler_address, warm_solver_cache), cases)
+            dask.append(wall)
+            wall, rows_local = timed_on(lambda: LocalPool(2, warm_solver_cache), cases)
+            local.append(wall)
+    print(f"2-worker local Dask cluster against 2 local workers, {len(cases)} single-span speeds on started pools, "
+          f"median of {REPEATS}: {statistics.median(dask):.2f} s against {statistics.median(local):.2f} s = "
+          f"{statistics.median(dask) / statistics.median(local):.2f}x the time (target <= 1.10); identical rows: "
+          f"{rows_dask == rows_local}; load average {os.getloadavg()[0]:.1f}")
+
+
+def main() -> None:
+    print(f"sweep scaling on {os.cpu_count()} cores, load average at start {os.getloadavg()[0]:.1f}")
+    for label, args in SWEEPS.items():
+        scaling(label, args)
+    dask_against_local()
 
 
 if __name__ == "__main__":

@@ -29,12 +29,13 @@ How a tool uses it::
   progress line with `takes_fractions` moves during long cases (`case_progress.py`); others get whole counts.
 - A case that raises, returns NaN/inf or lacks a result column is stored as failed and the others go on;
   a worker process that dies is replaced and its suspects rerun alone.
-- **Pools**: `open_pool(workers)` is a spawn process pool with one BLAS thread per worker, dying with
-  the parent and ignoring Ctrl-C (the parent stops it); one worker runs inline, BLAS held to one thread
-  too. `open_pool(scheduler=ADDRESS)` uses a Dask cluster through `distributed.Client(ADDRESS)`
-  (SchedulerUnreachableError, an OSError, when it cannot connect). `warm_up` runs once in the parent
-  first, so numba's on-disk cache is filled once for every worker. Any `concurrent.futures.Executor`
-  fits through `ExecutorPool(executor, slots)`.
+- **Pools**: `open_pool(workers)` is a process pool forked from a fork server (fork_server.py) with one
+  BLAS thread per worker, dying with the parent and ignoring Ctrl-C (the parent stops it); one worker runs
+  inline, BLAS held to one thread too. `warm_up` runs once, in the fork server, while the parent goes on:
+  the workers are forked with the package imported and the compiled core loaded (a cold numba cache is
+  compiled once). `open_pool(scheduler=ADDRESS)` uses a Dask cluster through `distributed.Client(ADDRESS)`
+  (SchedulerUnreachableError, an OSError, when it cannot connect); there `warm_up` runs in the parent and
+  on every worker. Any `concurrent.futures.Executor` fits through `ExecutorPool(executor, slots)`.
 - **Ctrl-C / SIGTERM** inside `run_cases`: every local worker is ended, the store is marked
   `incomplete`, and KeyboardInterrupt (`Terminated` for SIGTERM) propagates: exit 130.
 """
