@@ -154,7 +154,7 @@ def baseline_checkout(commit: str = BASELINE_COMMIT) -> Path:
 def run_in(checkout: Path, call: str) -> object:
     """What `call` (an expression on this module, imported as b) returns, run by the trainbridge_ros of
     `checkout` in a fresh interpreter with BLAS on one thread (so no idle BLAS thread spins beside it)."""
-    from trainbridge_ros.runner.pools import BLAS_THREAD_VARS  # this checkout's: the child imports only this file
+    from trainbridge_ros.fork_server import BLAS_THREAD_VARS  # this checkout's: the child imports only this file
 
     env = {**os.environ, **dict.fromkeys(BLAS_THREAD_VARS, "1"), "PYTHONPATH": str(checkout)}
     code = (f"import sys, json; sys.path.insert(0, {str(Path(__file__).parent)!r}); import bench_core as b; "

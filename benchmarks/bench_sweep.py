@@ -47,13 +47,14 @@ def timed_metrics(case, progress=None):  # noqa: ANN001, ANN201 - the runner's w
 
 
 def child(argv: list[str]) -> int:
-    """The sweep command itself (tools/cli.py), its worker wrapped by timed_metrics; prints its own start."""
-    started = time.time()
-    from trainbridge_ros.tools import cli, sweep
+    """The sweep command itself (tools/cli.py), its worker wrapped by timed_metrics."""
+    from trainbridge_ros.tools import cli
+
+    cli.start_pool_server("sweep", argv)  # what cli.main does first: the fork server starts before the imports
+    from trainbridge_ros.tools import sweep
 
     sweep.scenario_metrics = timed_metrics  # by module name (bench_sweep), so the workers can import it
-    print(json.dumps({"child_start": started}), file=sys.stderr)
-    return cli.main(["sweep", *argv])
+    return cli.main(["sweep", *argv])  # finds the fork server running
 
 
 def one_run(args: list[str], workers: int) -> dict[str, float]:

@@ -16,7 +16,8 @@ import pytest
 from fixtures.runner_workers import COLUMNS, slow_steps, square, toy_cases
 from process_helpers import descendants, wait_gone
 
-from trainbridge_ros import api
+from trainbridge_ros import api, fork_server
+from trainbridge_ros.fork_server import BLAS_THREAD_VARS
 from trainbridge_ros.runner import (
     COMPLETE,
     INCOMPLETE,
@@ -29,9 +30,10 @@ from trainbridge_ros.runner import (
     open_pool,
     run_cases,
     scenario_metrics,
+    warm_solver_cache,
 )
-from trainbridge_ros.runner.pools import BLAS_THREAD_VARS
 from trainbridge_ros.runner.workers import METRIC_COLUMNS
+from trainbridge_ros.tools import cli
 
 FIXTURE = Path(__file__).parent / "fixtures" / "runner_workers.py"
 
@@ -107,6 +109,33 @@ def test_local_pool_isolates_a_dying_worker_and_pins_blas(tmp_path):
     assert all(r["blas_threads"] == 1 for r in outcome.rows)
     assert all(r["pid"] != os.getpid() for r in outcome.rows)
     assert {k: os.environ.get(k) for k in BLAS_THREAD_VARS} == before  # the parent's environment is restored
+
+
+def test_a_killed_fork_server_is_started_again_pinned_and_the_cases_run(tmp_path):
+    """Workers die with their fork server; the pool's recovery starts a new server with one BLAS thread (the one
+    multiprocessing would start by itself on the next fork would have the parent's BLAS environment)."""
+    with LocalPool(2) as pool:
+        assert run_cases(toy_cases([1]), square, open_store(tmp_path / "a"), pool).complete
+        server = fork_server._server_pid()
+        os.kill(server, signal.SIGKILL)
+        assert wait_gone({server}) == set()
+        outcome = run_cases(toy_cases([5, 6, 7]), square, open_store(tmp_path / "b"), pool)
+    assert fork_server._server_pid() != server
+    assert [r["y"] for r in outcome.rows] == [25.0, 36.0, 49.0] and all(r["blas_threads"] == 1 for r in outcome.rows)
+
+
+def test_the_command_line_starts_the_pool_server_only_for_a_local_pool_of_two_or_more(monkeypatch):
+    started = []
+    monkeypatch.setattr(fork_server, "start", started.append)
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    for args in (["--workers", "1"], ["--workers=1"], ["--scheduler", "tcp://h:8786"], ["--help"], ["--workers", "x"]):
+        cli.start_pool_server("sweep", args)
+    cli.start_pool_server("report", ["--workers", "2"])  # not a many-run verb
+    assert started == []
+    cli.start_pool_server("sweep", ["--speeds", "20:400:10"])  # default: one worker per core
+    cli.start_pool_server("assess", ["--workers=3"])
+    assert started == ["trainbridge_ros.runner.workers:warm_solver_cache", "trainbridge_ros.assessment:warm_up"]
+    assert started[0] == fork_server.qualified_name(warm_solver_cache)  # the pool then finds it started with its own
 
 
 class FractionLine:

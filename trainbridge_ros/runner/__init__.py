@@ -29,7 +29,7 @@ How a tool uses it::
   progress line with `takes_fractions` moves during long cases (`case_progress.py`); others get whole counts.
 - A case that raises, returns NaN/inf or lacks a result column is stored as failed and the others go on;
   a worker process that dies is replaced and its suspects rerun alone.
-- **Pools**: `open_pool(workers)` is a process pool forked from a fork server (fork_server.py) with one
+- **Pools**: `open_pool(workers)` is a process pool forked from a fork server (trainbridge_ros/fork_server.py) with one
   BLAS thread per worker, dying with the parent and ignoring Ctrl-C (the parent stops it); one worker runs
   inline, BLAS held to one thread too. `warm_up` runs once, in the fork server, while the parent goes on:
   the workers are forked with the package imported and the compiled core loaded (a cold numba cache is

@@ -17,11 +17,9 @@ from typing import Any, Protocol
 
 from threadpoolctl import threadpool_limits
 
-from . import fork_server
+from .. import fork_server
 from .errors import SchedulerUnreachableError
 
-BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
-                    "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 STOP_GRACE_S = 2.0  # a terminated worker gets this long before it is killed
 
@@ -99,38 +97,12 @@ def _worker_init() -> None:
             os._exit(1)
 
 
-class OneBlasThread:
-    """One BLAS thread in the environment that spawned workers inherit, until `restore()`.
-
-    The variables must be set before numpy loads in a worker, which happens while the worker imports the
-    parent's main module, before any pool initializer runs. The parent's own BLAS is already loaded and
-    keeps its threads.
-    """
-
-    def __init__(self) -> None:
-        self._saved: dict[str, str | None] | None = None
-
-    def set(self) -> None:
-        if self._saved is None:
-            self._saved = {k: os.environ.get(k) for k in BLAS_THREAD_VARS}
-            os.environ.update({k: "1" for k in BLAS_THREAD_VARS})
-
-    def restore(self) -> None:
-        if self._saved is not None:
-            for k, v in self._saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
-            self._saved = None
-
-
 class LocalPool(_Context):
-    """A process pool forked from the fork server (fork_server.py), one BLAS thread per worker (`OneBlasThread`).
+    """A process pool forked from the fork server (trainbridge_ros/fork_server.py), one BLAS thread per worker.
 
     Two workers on two cores then run at about twice one worker's pace, where each worker's own BLAS
-    threads would oversubscribe the cores. The server is started here (it imports and runs `warm_up` while
-    the caller goes on) and forks the workers as cases are submitted. Use as a context manager.
+    threads would oversubscribe the cores. The server is started here unless it runs (it imports and runs
+    `warm_up` while the caller goes on) and forks the workers as cases are submitted. Use as a context manager.
     """
 
     progress_channel = "files"  # workers report a case's progress in files (runner/case_progress.py)
@@ -139,9 +111,8 @@ class LocalPool(_Context):
         if workers < 1:
             raise ValueError(f"workers = {workers}: at least 1")
         self.slots = workers
-        self._pin = OneBlasThread()
-        self._pin.set()  # before the server starts: it and every worker forked from it keep this environment
-        if not fork_server.start(warm_up) and warm_up is not None:
+        self._warm_up = fork_server.qualified_name(warm_up)
+        if not fork_server.start(self._warm_up) and warm_up is not None:
             warm_up()  # a server started without it: compile a cold cache here once, each worker loads it
         self._executor = self._start()
 
@@ -165,17 +136,15 @@ class LocalPool(_Context):
             if p.is_alive():
                 p.kill()
                 p.join()
-        self._pin.restore()
 
     def recover(self) -> None:
         """Replace a broken pool (a worker died) with fresh workers."""
         self.stop()
-        self._pin.set()
+        fork_server.start(self._warm_up)  # a server that died starts again pinned and warmed (not multiprocessing's)
         self._executor = self._start()
 
     def close(self) -> None:
         self._executor.shutdown(wait=True)
-        self._pin.restore()
 
 
 class DaskPool(_Context):

@@ -1,5 +1,5 @@
-"""Imported by the local pools' fork server before it forks any worker (fork_server.PRELOAD): the package's
-modules come with the import, and the warm-up the parent named in WARM_UP_VAR runs here, once.
+"""Imported by the local pools' fork server before it forks any worker (trainbridge_ros/fork_server.PRELOAD):
+the package's modules come with the import, and the warm-up the parent named in WARM_UP_VAR runs here, once.
 
 A warm-up that fails is not fatal here: the server must start, and each case then meets the same error and
 records it (a worker loads or compiles the kernels at its first case, as a spawned one did).
@@ -8,7 +8,7 @@ records it (a worker loads or compiles the kernels at its first case, as a spawn
 import importlib
 import os
 
-from .fork_server import WARM_UP_VAR
+from ..fork_server import WARM_UP_VAR
 
 _name = os.environ.get(WARM_UP_VAR, "")
 if _name:

@@ -7,12 +7,15 @@ The ROS executables (sim_node and the participant nodes) stay separate for `ros2
 
 from __future__ import annotations
 
+import argparse
 import difflib
 import importlib
+import os
 import signal
 import sys
 from collections.abc import Callable
 
+from .. import fork_server
 from .exit_codes import ExitCode
 
 VERBS: dict[str, tuple[str, str]] = {
@@ -26,6 +29,10 @@ VERBS: dict[str, tuple[str, str]] = {
     "identify": ("trainbridge_ros.tools.identify:main", "B-WIM of a measured passage: speed, axle and car loads"),
     "calibrate": ("trainbridge_ros.tools.calibrate:main", "fit scenario keys to a measured passage: calibrated params"),
 }
+# the many-run verbs and the warm-up their local pool gives its fork server (trainbridge_ros/fork_server.py)
+POOL_WARM_UPS = {"sweep": "trainbridge_ros.runner.workers:warm_solver_cache",
+                 "study": "trainbridge_ros.runner.workers:warm_solver_cache",
+                 "assess": "trainbridge_ros.assessment:warm_up"}
 DEPRECATED_NAMES = {"sweep": "sweep", "report": "report", "compare": "compare", "import_strain": "import-strain",
                     "study": "study"}
 
@@ -43,6 +50,22 @@ def verb_function(verb: str) -> Callable[[list[str]], int]:
     return getattr(importlib.import_module(module), function)
 
 
+def start_pool_server(verb: str, args: list[str]) -> None:
+    """Start the fork server of the verb's local pool now, so that its imports and warm-up (about 1.3 s) run
+    beside the verb's own imports (about 1 s) instead of after them; the pool then finds it running. Only when
+    the arguments ask for a local pool of two or more workers (the verb's own parser judges them later)."""
+    if verb not in POOL_WARM_UPS:
+        return
+    sniff = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    sniff.add_argument("--workers")
+    sniff.add_argument("--scheduler")
+    sniff.add_argument("-h", "--help", action="store_true")
+    known, _ = sniff.parse_known_args(args)
+    workers = known.workers if known.workers is not None else str(os.cpu_count() or 1)
+    if not (known.help or known.scheduler) and workers.isdigit() and int(workers) > 1:
+        fork_server.start(POOL_WARM_UPS[verb])
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else list(argv)
     if not args or args[0] in ("-h", "--help"):
@@ -56,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         return ExitCode.BAD_INPUT
     previous = signal.signal(signal.SIGTERM, interrupt)
     try:
+        start_pool_server(verb, rest)
         return int(verb_function(verb)(rest))
     except KeyboardInterrupt:
         return ExitCode.INTERRUPTED
