@@ -174,16 +174,28 @@ def test_a_plain_progress_callback_gets_whole_counts_only(tmp_path):
     assert sorted(seen) == [(1, 2), (2, 2)] and all(isinstance(d, int) for d, _ in seen)
 
 
-def test_sigterm_stops_every_worker_keeps_rows_and_resume_finishes(tmp_path):
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
-    proc = subprocess.Popen([sys.executable, str(FIXTURE), str(tmp_path), "2"], env=env)
+FIXTURE_ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
+
+
+def start_fixture_run(folder: Path, lines: int) -> tuple[subprocess.Popen, set[int]]:
+    """The fixture's slow cases on 2 workers, once its store holds `lines` lines; with every process below it."""
+    proc = subprocess.Popen([sys.executable, str(FIXTURE), str(folder), "2"], env=FIXTURE_ENV)
     try:
         end = time.monotonic() + 60
-        while time.monotonic() < end and (not (tmp_path / "cases.csv").exists()
-                                          or len((tmp_path / "cases.csv").read_text().splitlines()) < 3):
+        while time.monotonic() < end and (not (folder / "cases.csv").exists()
+                                          or len((folder / "cases.csv").read_text().splitlines()) < lines):
             time.sleep(0.05)
-        workers = descendants(proc.pid)
-        assert len(workers) >= 4  # the fork server, the resource tracker and the two workers forked
+        below = descendants(proc.pid)
+        assert len(below) >= 4, below  # the fork server, the resource tracker and the two workers it forked
+    except BaseException:
+        proc.kill()
+        raise
+    return proc, below
+
+
+def test_sigterm_stops_every_worker_keeps_rows_and_resume_finishes(tmp_path):
+    proc, workers = start_fixture_run(tmp_path, 3)
+    try:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 130
     finally:
@@ -194,7 +206,7 @@ def test_sigterm_stops_every_worker_keeps_rows_and_resume_finishes(tmp_path):
     assert 3 <= len(stored) < 9 and all(line.endswith(tuple("0123456789")) for line in stored[1:])
     # every worker was forked from the fork server after it ran the pool's warm-up (fixtures: mark_warm)
     assert all(line.endswith(",1.0") for line in stored[1:]), stored
-    rerun = subprocess.run([sys.executable, str(FIXTURE), str(tmp_path), "1"], env=env, timeout=60)
+    rerun = subprocess.run([sys.executable, str(FIXTURE), str(tmp_path), "1"], env=FIXTURE_ENV, timeout=60)
     assert rerun.returncode == 0 and state(tmp_path)["status"] == COMPLETE
     assert state(tmp_path)["resumed"] == len(stored) - 1 and state(tmp_path)["ok"] == 8
 
@@ -202,15 +214,8 @@ def test_sigterm_stops_every_worker_keeps_rows_and_resume_finishes(tmp_path):
 def test_a_killed_parent_takes_every_worker_and_the_fork_server_with_it(tmp_path):
     """kill -9 of the parent runs no cleanup: the fork server sees its keep-alive pipe close and stops, and each
     worker dies with the server (PR_SET_PDEATHSIG); a worker holding that pipe open would have kept both alive."""
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
-    proc = subprocess.Popen([sys.executable, str(FIXTURE), str(tmp_path), "2"], env=env)
+    proc, below = start_fixture_run(tmp_path, 2)
     try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end and (not (tmp_path / "cases.csv").exists()
-                                          or len((tmp_path / "cases.csv").read_text().splitlines()) < 2):
-            time.sleep(0.05)
-        below = descendants(proc.pid)
-        assert len(below) >= 4  # the fork server, the resource tracker and the two workers
         proc.kill()
         proc.wait(timeout=10)
     finally:

@@ -147,6 +147,30 @@ def test_ctrl_c_stops_every_worker_and_marks_the_sweep_incomplete(tmp_path):
     assert f"interrupted: {len(stored)} of 8 speeds stored" in err
 
 
+def test_ctrl_c_while_the_fork_server_starts_leaves_no_traceback_and_no_process(tmp_path):
+    """The command line starts the pool's fork server before the sweep's imports; a Ctrl-C during the server's
+    own imports and warm-up (about 1.3 s) must not print its traceback nor leave it running."""
+    cmd = [sys.executable, "-m", "trainbridge_ros.tools.cli", "sweep", "--speeds", "30:37:1",
+           "--out", str(tmp_path / "o"), "--workers", "2"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        end, server = time.monotonic() + 60, set()
+        while time.monotonic() < end and not server:
+            server = {p for p in descendants(proc.pid) if b"forkserver" in Path(f"/proc/{p}/cmdline").read_bytes()}
+            time.sleep(0.02)
+        assert server, "no fork server started"
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == ExitCode.INTERRUPTED and "Traceback" not in err, err
+    end = time.monotonic() + 10
+    while time.monotonic() < end and any(Path(f"/proc/{p}").exists() for p in server):
+        time.sleep(0.1)
+    assert not [p for p in server if Path(f"/proc/{p}").exists()]
+
+
 def test_unreachable_scheduler_exits_2_before_touching_the_folder(tmp_path, capsys):
     code, err = run_main(["--speeds", "200,300", "--out", str(tmp_path), "--scheduler", "notanaddress"], capsys)
     assert code == ExitCode.BAD_INPUT and "Dask scheduler 'notanaddress' not reachable" in err

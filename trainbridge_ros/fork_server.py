@@ -9,7 +9,7 @@ and a replacement for a worker that died is ready in milliseconds. The server pr
 runner/server_preload.py, which runs the warm-up named in WARM_UP_VAR, so the workers are forked with the
 kernels loaded; a worker whose server did not load it loads the kernels at its first case, as a spawned one did.
 
-The server is started with SIGINT blocked (a terminal's Ctrl-C reaches only the parent, which stops the pool)
+The server is started with SIGINT ignored (a terminal's Ctrl-C reaches only the parent, which stops the pool)
 and with one BLAS thread (two workers on two cores would each start a BLAS thread per core otherwise); every
 worker inherits both from it, and the parent's own environment is left as it was.
 
@@ -23,6 +23,7 @@ import multiprocessing
 import multiprocessing.forkserver as mp_forkserver
 import os
 import signal
+import threading
 from collections.abc import Callable
 from multiprocessing.context import BaseContext
 
@@ -61,11 +62,15 @@ def start(warm_up: str) -> bool:
     saved = {k: os.environ.get(k) for k in launch_env}
     os.environ.update(launch_env)
     mp_forkserver.set_forkserver_preload(PRELOAD)
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    # an ignored SIGINT survives fork and exec (a blocked one does not: the launch resets the mask), and Python
+    # keeps it ignored; only the main thread may change it, and a Ctrl-C in these milliseconds is lost
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if in_main else None
     try:
         mp_forkserver.ensure_running()
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        if in_main:
+            signal.signal(signal.SIGINT, previous)
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
