@@ -6,8 +6,8 @@ time, unlike wall time, does not count the time other processes hold the core):
 - cost per step for trains of 2 (the paper case), 10, 20 and 50 cars, and the static reference, this
   checkout against the committed pre-change core (BASELINE_COMMIT, checked out with `git archive` into
   a temp folder and run in a subprocess), over the pass's first steps in both, targets: linear in the train,
-  static reference <= 10 % of the run; and for 50 cars this core's whole pass, target <= 0.2 ms per step (the
-  first steps cost more there: the train settles from its static start, see whole_pass_50_cars);
+  static reference <= 10 % of the run; and for 50 cars this core's whole pass, target <= 0.2 ms per step (a
+  step's cost follows the contact Newton's updates, see whole_pass_50_cars);
 - the paper case (single span, 310 km/h, dt = 1e-4 s, the shipped mesh): real-time factor, target >= 40;
   and the routes measured against it, each with every reported factor's change (allowed: 0.3 %): dt = 2e-4 s,
   coarser rail meshes with the element-interior flexibility (track.interior_flexibility), and coarse steps
@@ -128,15 +128,17 @@ def pass_blocks(n_cars: int, block: int = 200) -> list[float]:
 def whole_pass_50_cars() -> float:
     """The 50-car target over a whole pass (BLAS on one thread, fresh process); returns the mean s per step.
 
-    The pass's first ~800 steps cost more than the rest: the contact Newton makes 2.00 updates per step while the
-    train settles from its static start, against 1.04-1.3 once it has (each update about 40 us here; counted with
-    an instrumented copy of run_steps). The same holds for a second stepper in the same process, so it is the
-    physics of the start, not a cold process. The table's 200-step sample sits inside that settling."""
+    A step's cost follows how many updates the contact Newton makes (1 or 2; about 45 us each here): counted with
+    an instrumented copy of run_steps over the whole pass, 2.00 per step over the first 600 steps, 1.04-1.3 over
+    steps 800-2000, 1.72 over the pass (71 % of its 200-step blocks at 1.5 or more). So the table's first 200
+    steps (2.00) are a slightly dear sample of the pass, and the blocks from 800 to 2000 a cheap one; a second
+    stepper in the same process repeats the pattern (no cold-process cost)."""
     blocks = run_in(ROOT, "b.pass_blocks(50)")
-    mean, settled = statistics.fmean(blocks), statistics.median(blocks[5:])
+    mean = statistics.fmean(blocks)
     print(f"  50 cars, the whole pass ({len(blocks)} blocks of 200 steps, stepping thread): mean "
-          f"{1e3 * mean:.3f} ms per step (target <= 0.2); first 4 blocks (the settling) "
-          f"{', '.join(f'{1e3 * x:.3f}' for x in blocks[:4])}, median of the rest {1e3 * settled:.3f}")
+          f"{1e3 * mean:.3f} ms per step (target <= 0.2); blocks: median {1e3 * statistics.median(blocks):.3f}, "
+          f"first 4 {', '.join(f'{1e3 * x:.3f}' for x in blocks[:4])}, 5th to 10th "
+          f"{', '.join(f'{1e3 * x:.3f}' for x in blocks[4:10])}")
     return mean
 
 
@@ -173,7 +175,8 @@ def measure_in(checkout: Path, n_cars: int, n_steps: int, with_static: bool = Tr
 
 def scaling() -> dict[int, dict[str, float]]:
     """The table: each train's first CASES steps in both cores (the speed-up compares the same steps), and for 50
-    cars, where those steps lie in the start's settling (whole_pass_50_cars), this core's whole pass too."""
+    cars, where a sample's cost depends on where in the pass it lies (whole_pass_50_cars), this core's whole
+    pass too."""
     base_dir = baseline_checkout()
     print(f"cost per step against the pre-change core ({BASELINE_COMMIT}), CPU time, median of repeats "
           f"(load average {os.getloadavg()[0]:.1f}); sample: the pass's first steps (2 cars: the whole pass), "
