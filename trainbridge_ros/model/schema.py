@@ -150,8 +150,8 @@ SCHEMA: dict[str, Param] = {
                                           "within this fraction of its static load, before and after the step",
                                           low=0.0, high=1.0, low_open=True, section="coarse_steps"),
     "solver.history": Param("str", "time history kept in memory, or streamed to solver.history_path in chunks "
-                            "(bounded memory, any run length); optional, default memory (refused before the first step when "
-                            "the machine's available memory cannot hold it)",
+                            "(bounded memory, any run length); optional, default memory (refused before the first "
+                            "step when the machine's available memory cannot hold it)",
                             choices=("memory", "stream"), section="history"),
     "solver.history_path": Param("str", "folder the streamed time history is written to (.npy per quantity "
                                  "and history.json)", section="history"),

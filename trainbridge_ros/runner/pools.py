@@ -120,7 +120,7 @@ class LocalPool(_Context):
         return ProcessPoolExecutor(self.slots, mp_context=fork_server.context(), initializer=_worker_init)
 
     def submit(self, fn: Callable[[Any], Any], case: Any) -> Future:
-        # Ctrl-C needs no blocking here: the workers are forked from a server born with SIGINT blocked
+        # Ctrl-C needs no blocking here: the workers are forked from a server that ignores SIGINT from birth
         return self._executor.submit(fn, case)
 
     def stop(self) -> None:
