@@ -124,6 +124,15 @@ def test_a_killed_fork_server_is_started_again_pinned_and_the_cases_run(tmp_path
     assert [r["y"] for r in outcome.rows] == [25.0, 36.0, 49.0] and all(r["blas_threads"] == 1 for r in outcome.rows)
 
 
+def test_workers_are_forked_with_the_compiled_core_loaded():
+    """The pool's warm-up runs once, in the fork server: no worker loads (or compiles) the kernels itself."""
+    code = "import fixtures.runner_workers as f; print(f.kernels_in_fresh_pool())"
+    out = subprocess.run([sys.executable, "-c", code], env=FIXTURE_ENV, capture_output=True, text=True, timeout=300,
+                         check=True).stdout
+    counts = json.loads(out.strip().splitlines()[-1])
+    assert len(counts) == 2 and all(n >= 1 for n in counts), counts
+
+
 def test_the_command_line_starts_the_pool_server_only_for_a_local_pool_of_two_or_more(monkeypatch):
     started = []
     monkeypatch.setattr(fork_server, "start", started.append)
