@@ -11,7 +11,8 @@ kernels loaded; a worker whose server did not load it loads the kernels at its f
 
 The server is started with SIGINT ignored (a terminal's Ctrl-C reaches only the parent, which stops the pool)
 and with one BLAS thread (two workers on two cores would each start a BLAS thread per core otherwise); every
-worker inherits both from it, and the parent's own environment is left as it was.
+worker inherits both from it, and the parent's own environment is left as it was. A worker sees the environment
+of the server's start, not later changes to the parent's (a spawned worker saw the parent's of the moment).
 
 This module imports nothing of the package, so the command line can start the server before the verb's own
 imports (tools/cli.py), and the two start-ups overlap.
