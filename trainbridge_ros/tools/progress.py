@@ -9,6 +9,10 @@ from __future__ import annotations
 import sys
 import time
 
+# no ETA before this fraction is done: the first case's fraction, over the start-up it paid, would promise minutes
+# for a sweep of seconds
+ETA_AFTER = 0.05
+
 
 def clock(seconds: float) -> str:
     """'42 s', '3 min 05 s' or '2 h 07 min'."""
@@ -45,7 +49,7 @@ class Progress:
         self.last_pct = pct
         filled = int(self.width * done / total)
         elapsed = time.monotonic() - self.start
-        eta = f", ETA {clock(elapsed / done * (total - done))}" if 0 < done < total else ""
+        eta = f", ETA {clock(elapsed / done * (total - done))}" if ETA_AFTER * total <= done < total else ""
         count = f"{done:.0f}/{total}" if done == int(done) else f"{100 * done / total:.0f} % of {total}"
         line = f"{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {count} {clock(elapsed)}{eta}"
         sys.stderr.write(("\r\x1b[K" if self.tty else "") + line + ("" if self.tty and done < total else "\n"))
