@@ -14,8 +14,10 @@ from pathlib import Path
 
 import pytest
 from fixtures.runner_workers import COLUMNS, slow_steps, square, toy_cases
+from process_helpers import descendants, wait_gone
 
-from trainbridge_ros import api
+from trainbridge_ros import api, fork_server
+from trainbridge_ros.fork_server import BLAS_THREAD_VARS
 from trainbridge_ros.runner import (
     COMPLETE,
     INCOMPLETE,
@@ -28,9 +30,10 @@ from trainbridge_ros.runner import (
     open_pool,
     run_cases,
     scenario_metrics,
+    warm_solver_cache,
 )
-from trainbridge_ros.runner.pools import BLAS_THREAD_VARS
 from trainbridge_ros.runner.workers import METRIC_COLUMNS
+from trainbridge_ros.tools import cli
 
 FIXTURE = Path(__file__).parent / "fixtures" / "runner_workers.py"
 
@@ -108,6 +111,42 @@ def test_local_pool_isolates_a_dying_worker_and_pins_blas(tmp_path):
     assert {k: os.environ.get(k) for k in BLAS_THREAD_VARS} == before  # the parent's environment is restored
 
 
+def test_a_killed_fork_server_is_started_again_pinned_and_the_cases_run(tmp_path):
+    """Workers die with their fork server; the pool's recovery starts a new server with one BLAS thread (the one
+    multiprocessing would start by itself on the next fork would have the parent's BLAS environment)."""
+    with LocalPool(2) as pool:
+        assert run_cases(toy_cases([1]), square, open_store(tmp_path / "a"), pool).complete
+        server = fork_server._server_pid()
+        os.kill(server, signal.SIGKILL)
+        assert wait_gone({server}) == set()
+        outcome = run_cases(toy_cases([5, 6, 7]), square, open_store(tmp_path / "b"), pool)
+    assert fork_server._server_pid() != server
+    assert [r["y"] for r in outcome.rows] == [25.0, 36.0, 49.0] and all(r["blas_threads"] == 1 for r in outcome.rows)
+
+
+def test_workers_are_forked_with_the_compiled_core_loaded():
+    """The pool's warm-up runs once, in the fork server: no worker loads (or compiles) the kernels itself."""
+    code = "import fixtures.runner_workers as f; print(f.kernels_in_fresh_pool())"
+    out = subprocess.run([sys.executable, "-c", code], env=FIXTURE_ENV, capture_output=True, text=True, timeout=300,
+                         check=True).stdout
+    counts = json.loads(out.strip().splitlines()[-1])
+    assert len(counts) == 2 and all(n >= 1 for n in counts), counts
+
+
+def test_the_command_line_starts_the_pool_server_only_for_a_local_pool_of_two_or_more(monkeypatch):
+    started = []
+    monkeypatch.setattr(fork_server, "start", started.append)
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    for args in (["--workers", "1"], ["--workers=1"], ["--scheduler", "tcp://h:8786"], ["--help"], ["--workers", "x"]):
+        cli.start_pool_server("sweep", args)
+    cli.start_pool_server("report", ["--workers", "2"])  # not a many-run verb
+    assert started == []
+    cli.start_pool_server("sweep", ["--speeds", "20:400:10"])  # default: one worker per core
+    cli.start_pool_server("assess", ["--workers=3"])
+    assert started == ["trainbridge_ros.runner.workers:warm_solver_cache", "trainbridge_ros.assessment:warm_up"]
+    assert started[0] == fork_server.qualified_name(warm_solver_cache)  # the pool then finds it started with its own
+
+
 class FractionLine:
     """A progress line that takes fractions (as tools/progress.Progress does): records what it is given."""
 
@@ -144,37 +183,28 @@ def test_a_plain_progress_callback_gets_whole_counts_only(tmp_path):
     assert sorted(seen) == [(1, 2), (2, 2)] and all(isinstance(d, int) for d, _ in seen)
 
 
-def wait_gone(pids: set[int], timeout_s: float = 10.0) -> set[int]:
-    """The pids still alive after waiting up to timeout_s."""
-    end = time.monotonic() + timeout_s
-    while pids and time.monotonic() < end:
-        pids = {p for p in pids if Path(f"/proc/{p}").exists() and "Z" not in _proc_state(p)}
-        time.sleep(0.1)
-    return pids
+FIXTURE_ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
 
 
-def _proc_state(pid: int) -> str:
+def start_fixture_run(folder: Path, lines: int) -> tuple[subprocess.Popen, set[int]]:
+    """The fixture's slow cases on 2 workers, once its store holds `lines` lines; with every process below it."""
+    proc = subprocess.Popen([sys.executable, str(FIXTURE), str(folder), "2"], env=FIXTURE_ENV)
     try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        return "Z"
-
-
-def children(pid: int) -> set[int]:
-    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
-    return {int(p) for p in out.split()}
+        end = time.monotonic() + 60
+        while time.monotonic() < end and (not (folder / "cases.csv").exists()
+                                          or len((folder / "cases.csv").read_text().splitlines()) < lines):
+            time.sleep(0.05)
+        below = descendants(proc.pid)
+        assert len(below) >= 4, below  # the fork server, the resource tracker and the two workers it forked
+    except BaseException:
+        proc.kill()
+        raise
+    return proc, below
 
 
 def test_sigterm_stops_every_worker_keeps_rows_and_resume_finishes(tmp_path):
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
-    proc = subprocess.Popen([sys.executable, str(FIXTURE), str(tmp_path), "2"], env=env)
+    proc, workers = start_fixture_run(tmp_path, 3)
     try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end and (not (tmp_path / "cases.csv").exists()
-                                          or len((tmp_path / "cases.csv").read_text().splitlines()) < 3):
-            time.sleep(0.05)
-        workers = children(proc.pid)
-        assert len(workers) >= 2
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 130
     finally:
@@ -183,9 +213,23 @@ def test_sigterm_stops_every_worker_keeps_rows_and_resume_finishes(tmp_path):
     assert state(tmp_path)["status"] == INCOMPLETE
     stored = (tmp_path / "cases.csv").read_text().splitlines()
     assert 3 <= len(stored) < 9 and all(line.endswith(tuple("0123456789")) for line in stored[1:])
-    rerun = subprocess.run([sys.executable, str(FIXTURE), str(tmp_path), "1"], env=env, timeout=60)
+    # every worker was forked from the fork server after it ran the pool's warm-up (fixtures: mark_warm)
+    assert all(line.endswith(",1.0") for line in stored[1:]), stored
+    rerun = subprocess.run([sys.executable, str(FIXTURE), str(tmp_path), "1"], env=FIXTURE_ENV, timeout=60)
     assert rerun.returncode == 0 and state(tmp_path)["status"] == COMPLETE
     assert state(tmp_path)["resumed"] == len(stored) - 1 and state(tmp_path)["ok"] == 8
+
+
+def test_a_killed_parent_takes_every_worker_and_the_fork_server_with_it(tmp_path):
+    """kill -9 of the parent runs no cleanup: the fork server sees its keep-alive pipe close and stops, and each
+    worker dies with the server (PR_SET_PDEATHSIG); a worker holding that pipe open would have kept both alive."""
+    proc, below = start_fixture_run(tmp_path, 2)
+    try:
+        proc.kill()
+        proc.wait(timeout=10)
+    finally:
+        proc.kill()
+    assert wait_gone(below) == set()
 
 
 def physics_cases() -> list[Case]:

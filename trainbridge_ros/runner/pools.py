@@ -8,7 +8,6 @@ after one died) and `close()`.
 from __future__ import annotations
 
 import ctypes
-import multiprocessing
 import os
 import signal
 import sys
@@ -18,10 +17,9 @@ from typing import Any, Protocol
 
 from threadpoolctl import threadpool_limits
 
+from .. import fork_server
 from .errors import SchedulerUnreachableError
 
-BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
-                    "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 STOP_GRACE_S = 2.0  # a terminated worker gets this long before it is killed
 
@@ -89,46 +87,22 @@ class InlinePool(_Context):
 
 
 def _worker_init() -> None:
-    """In each pool worker: leave Ctrl-C to the parent (it stops the pool) and die with the parent."""
+    """In each pool worker: leave Ctrl-C to the parent (it stops the pool) and die with the fork server, which
+    stops when the parent has gone (fork_server.detach_worker)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    fork_server.detach_worker()
     if sys.platform.startswith("linux"):
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        if os.getppid() == 1:  # the parent died before prctl took effect
+        if os.getppid() == 1:  # the server died before prctl took effect
             os._exit(1)
 
 
-class OneBlasThread:
-    """One BLAS thread in the environment that spawned workers inherit, until `restore()`.
-
-    The variables must be set before numpy loads in a worker, which happens while the worker imports the
-    parent's main module, before any pool initializer runs. The parent's own BLAS is already loaded and
-    keeps its threads.
-    """
-
-    def __init__(self) -> None:
-        self._saved: dict[str, str | None] | None = None
-
-    def set(self) -> None:
-        if self._saved is None:
-            self._saved = {k: os.environ.get(k) for k in BLAS_THREAD_VARS}
-            os.environ.update({k: "1" for k in BLAS_THREAD_VARS})
-
-    def restore(self) -> None:
-        if self._saved is not None:
-            for k, v in self._saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
-            self._saved = None
-
-
 class LocalPool(_Context):
-    """A spawn-context process pool with one BLAS thread per worker (see `OneBlasThread`).
+    """A process pool forked from the fork server (trainbridge_ros/fork_server.py), one BLAS thread per worker.
 
     Two workers on two cores then run at about twice one worker's pace, where each worker's own BLAS
-    threads would oversubscribe the cores. Use as a context manager: the environment stays pinned while
-    the pool can start workers (a spawn pool starts them as cases are submitted).
+    threads would oversubscribe the cores. The server is started here unless it runs (it imports and runs
+    `warm_up` while the caller goes on) and forks the workers as cases are submitted. Use as a context manager.
     """
 
     progress_channel = "files"  # workers report a case's progress in files (runner/case_progress.py)
@@ -137,27 +111,17 @@ class LocalPool(_Context):
         if workers < 1:
             raise ValueError(f"workers = {workers}: at least 1")
         self.slots = workers
-        if warm_up is not None:
-            warm_up()  # compiled code goes to the on-disk cache once, and every worker loads it from there
-        self._pin = OneBlasThread()
-        self._pin.set()
+        self._warm_up = fork_server.qualified_name(warm_up)
+        if not fork_server.start(self._warm_up) and warm_up is not None:
+            warm_up()  # a server started without it: compile a cold cache here once, each worker loads it
         self._executor = self._start()
 
     def _start(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(self.slots, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_worker_init)
+        return ProcessPoolExecutor(self.slots, mp_context=fork_server.context(), initializer=_worker_init)
 
     def submit(self, fn: Callable[[Any], Any], case: Any) -> Future:
-        # A spawn pool starts its workers inside submit. Started with SIGINT blocked, a worker is born with
-        # it blocked, so a terminal's Ctrl-C (sent to the whole process group) during its start-up reaches
-        # only the parent, which then stops the pool; the parent gets its pending SIGINT once unblocked.
-        if not hasattr(signal, "pthread_sigmask"):
-            return self._executor.submit(fn, case)
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
-            return self._executor.submit(fn, case)
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        # Ctrl-C needs no blocking here: the workers are forked from a server that ignores SIGINT from birth
+        return self._executor.submit(fn, case)
 
     def stop(self) -> None:
         """End every worker now, running cases included, and drop the queued ones."""
@@ -172,17 +136,15 @@ class LocalPool(_Context):
             if p.is_alive():
                 p.kill()
                 p.join()
-        self._pin.restore()
 
     def recover(self) -> None:
         """Replace a broken pool (a worker died) with fresh workers."""
         self.stop()
-        self._pin.set()
+        fork_server.start(self._warm_up)  # a server that died starts again pinned and warmed (not multiprocessing's)
         self._executor = self._start()
 
     def close(self) -> None:
         self._executor.shutdown(wait=True)
-        self._pin.restore()
 
 
 class DaskPool(_Context):
