@@ -219,7 +219,8 @@ def paper_case() -> None:
     print(f"paper case at the shipped mesh: {1e6 * new:.1f} us/step, the core of {ROUND_START_COMMIT} "
           f"{1e6 * old:.1f} us/step; speed-up {statistics.median(ratios):.2f}x (median of 3 alternations)")
     ref = None
-    print(f"paper case, 310 km/h (load average {os.getloadavg()[0]:.1f}); real-time factor from CPU time, "
+    print(f"paper case, 310 km/h (load average {os.getloadavg()[0]:.1f}); real-time factor from the stepping "
+          "thread's CPU time, "
           "target >= 40; factor changes allowed 0.3 %:")
     for label, overrides in PAPER_ROUTES:
         sc = api.load("single_span", overrides)
@@ -228,9 +229,9 @@ def paper_case() -> None:
         for _ in range(REPEATS):
             stepper = CoupledStepper(system)
             out = allocate(system, system.n_steps // every)
-            t0 = time.process_time()
+            t0 = time.thread_time()  # the stepping thread, as measure(): idle BLAS threads spin beside it
             stepper.advance(system.n_steps, out, 0, every)
-            cpu.append(time.process_time() - t0)
+            cpu.append(time.thread_time() - t0)
         rtf = system.n_steps * system.dt / statistics.median(cpu)
         m = api.run(sc).metrics
         ref = ref or m
