@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
 import pytest
@@ -34,6 +35,11 @@ GRAPH_STARTERS = ("run_sim", "start_sim", "start_fixture")  # graph_helpers func
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    # a suite started in the background of a non-interactive shell inherits SIGINT ignored, and an ignored signal
+    # stays ignored across exec: every process the fault tests start would then shrug off their Ctrl-C. A handler
+    # is reset to the default at exec, so the children start as under a terminal.
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     config.addinivalue_line("markers", "graph: starts ROS processes on the private domain; "
                                        "`pytest -m 'not graph'` is the fast inner loop")
     config.addinivalue_line("markers", "ros_args(*args): --ros-args for rclpy.init in test_nodes.py")
