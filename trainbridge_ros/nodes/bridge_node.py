@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from sensor_msgs.msg import JointState, PointCloud2
 
-from ..bagfiles.cdr import joint_state_cdr, point_cloud2_cdr
+from ..bagfiles.cdr import serialize
 from ..model.partition import BridgePartition
 from . import topics
 from .messages import (
@@ -21,6 +21,7 @@ from .messages import (
     deck_acceleration_msg,
     deflection_msg,
     deflection_peak_msg,
+    msgtype,
     record_msg,
 )
 from .participant import Participant
@@ -81,14 +82,9 @@ class BridgeNode(Participant):
         for publisher, msg in sent:
             self.publish(publisher, msg)
         if self.intra is None:  # a monitor in another process: one delivery instead of four (README, Performance)
-            self.record_pub.publish(record_msg(ns, {topic: encode(msg) for topic, (_, msg) in
+            self.record_pub.publish(record_msg(ns, {topic: serialize(msg, msgtype(type(msg))) for topic, (_, msg) in
                                                     zip(topics.RECORDS[topics.BRIDGE_RECORD], sent, strict=True)}))
         self.ack(ns)
-
-
-def encode(msg: JointState | PointCloud2) -> bytes:
-    """The bag's bytes of one of the bridge's messages (bagfiles/cdr.py)."""
-    return point_cloud2_cdr(msg) if isinstance(msg, PointCloud2) else joint_state_cdr(msg)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -278,6 +278,11 @@ def coupling_of(msg: JointState, topic: str, shape: tuple[int | None, int]) -> C
     return Coupling(f["run_id"], f["index"], ns_of(msg.header.stamp), m.reshape(rows, cols))
 
 
+def msgtype(cls: type) -> str:
+    """'sensor_msgs/msg/JointState' for a generated message class."""
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
 @functools.lru_cache(maxsize=16)
 def _record_fields(parts: tuple[tuple[str, int], ...]) -> tuple[PointField, ...]:
     offsets = np.cumsum([0] + [n for _, n in parts])

@@ -31,6 +31,7 @@ from .messages import (
     end_of,
     header,
     joint_state,
+    msgtype,
     record_of,
     step_of,
     summary_msg,
@@ -68,11 +69,6 @@ FACTOR_NAMES = ["impact_factor", "dynamic_factor", "unloading_rate", "max_deflec
 STEP_TOPICS = {topics.CONTACT, topics.DEFLECTION_PEAK, topics.DECK_ACCELERATION}
 PACE_TASK = "real-time pace"
 RELEASE_LAG_STEPS = 2  # a message of step N can still arrive while step N + 1 runs; hold the bag that long
-
-
-def msgtype(cls: type) -> str:
-    """'sensor_msgs/msg/JointState' for a generated message class."""
-    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
 
 
 class MonitorNode(Participant):
