@@ -71,6 +71,11 @@ def row_columns(system: System) -> dict[str, int]:
             "body_acceleration": nb, "wheel_x": nw}
 
 
+def row_bytes(columns: dict[str, int]) -> int:
+    """Bytes of one kept row of these quantities (row_columns), every value a float64."""
+    return DTYPE.itemsize * sum(max(n, 1) for n in columns.values())
+
+
 def shape(n_rows: int, columns: int) -> tuple[int, ...]:
     return (n_rows,) if columns == 0 else (n_rows, columns)
 
@@ -88,7 +93,7 @@ class MemoryHistory:
     def __init__(self, system: System) -> None:
         self.system = system
         n_rows = system.n_steps // system.scenario["solver.record_every"]
-        check_memory(system, n_rows * DTYPE.itemsize * sum(max(n, 1) for n in row_columns(system).values()))
+        check_memory(system, n_rows * row_bytes(row_columns(system)))
         self.out = allocate(system, n_rows)
         self.rows = 0
 
@@ -153,7 +158,7 @@ class StreamHistory(MetricsOnly):
         self.start()
 
     def bytes_needed(self) -> int:
-        rows = sum(HEADER_BYTES + DTYPE.itemsize * self.n_rows * max(n, 1) for n in self.columns.values())
+        rows = HEADER_BYTES * len(self.columns) + self.n_rows * row_bytes(self.columns)
         names = sum(len(s) for s in self.system.vehicle.wheel_names) * 4 + 4096
         return rows + names + RESERVE_BYTES + PAGE_BYTES * (len(self.columns) + len(CONSTANTS) + 2)
 
