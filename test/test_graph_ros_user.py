@@ -96,15 +96,12 @@ def test_echo_subscriber_at_real_time_pace_gets_every_message(tmp_path):
     assert code == 0, err[-3000:]
     assert report["echo_qos_matches"] is True
     assert report["lost"] == 0, report
-    # the twin does not wait for outside readers, so echo may match after the first samples, and a sample in
-    # flight when the twin exits may never arrive; between its first and last sample echo gets every sample the
-    # bag holds, in order, none missing
+    # the twin does not wait for outside readers, so echo may match after the first samples (up to half the
+    # pass here under load); from then on it gets every sample the bag holds, in order, none missing
     recorded = [ts for ts, _ in read_bag(only_bag(tmp_path))["/twin_e/bridge/strain"]]
     got = report["stamps_ns"]
     assert len(got) >= 10, (len(got), len(recorded))
-    first = recorded.index(got[0])
-    assert got == recorded[first:first + len(got)]
-    assert len(got) >= len(recorded) // 2, (len(got), len(recorded))
+    assert got == recorded[-len(got):]
     assert wait_no_processes() == []
 
 
