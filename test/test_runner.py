@@ -93,6 +93,58 @@ def test_any_concurrent_futures_executor_fits(tmp_path):
     assert [r["y"] for r in outcome.rows] == [25.0, 36.0, 49.0] and state(tmp_path)["status"] == COMPLETE
 
 
+def test_closing_work_runs_once_while_the_last_case_runs_or_after_it_inline(tmp_path):
+    """while_last_run: on the idle slot of a 2-slot pool before the last case ends; inline, after the last case;
+    on a resume with nothing left, once."""
+    calls = []
+    note = lambda: calls.append(len((tmp_path / "a" / "cases.csv").read_text().splitlines()) - 1)  # noqa: E731
+    with ThreadPoolExecutor(2) as executor, ExecutorPool(executor, 2) as pool:
+        outcome = run_cases(toy_cases([10, 11, 12]), square, open_store(tmp_path / "a"), pool, while_last_run=note)
+    assert calls == [2] and outcome.complete  # 10 and 11 stored, 12 running alone on one slot
+    calls.clear()
+    note = lambda: calls.append(len((tmp_path / "b" / "cases.csv").read_text().splitlines()) - 1)  # noqa: E731
+    run_cases(toy_cases([1, 5]), square, open_store(tmp_path / "b"), InlinePool(), while_last_run=note)
+    run_cases(toy_cases([1, 5]), square, open_store(tmp_path / "b", resume=True), InlinePool(), while_last_run=note)
+    assert calls == [2, 2]
+
+
+UNGUARDED_SWEEP = """from trainbridge_ros import api
+rows = api.sweep(api.load("single_span"), [300.0, 310.0], workers=2)
+"""
+GUARDED_POOL = """import sys
+from fixtures.runner_workers import COLUMNS, square, toy_cases
+from trainbridge_ros.runner import CaseStore, LocalPool, run_cases
+
+
+def main(folder):
+    store = CaseStore(folder)
+    store.open(["x"], COLUMNS, {"tool": "toy"}, resume=False)
+    with LocalPool(2) as pool:
+        print(len(run_cases(toy_cases([1, 5]), square, store, pool).rows))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
+"""
+
+
+def test_a_script_asking_for_workers_outside_its_main_guard_gets_one_error_naming_the_guard(tmp_path):
+    """The fork server runs the main script again: unguarded, every process failed with its own traceback and
+    the sweep with WorkerDiedError. Now one error before any worker starts; under the guard the pool runs."""
+    script = tmp_path / "my_sweep.py"
+    script.write_text(UNGUARDED_SWEEP)
+    run = subprocess.run([sys.executable, str(script)], env=FIXTURE_ENV, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1, run.stderr
+    assert run.stderr.count("Traceback") == 1 and "WorkerDiedError" not in run.stderr, run.stderr
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith("trainbridge_ros.fork_server.UnguardedMainError: ") and f"{script}, line 2" in last
+    assert 'if __name__ == "__main__":' in last
+    script.write_text(GUARDED_POOL)
+    run = subprocess.run([sys.executable, str(script), str(tmp_path / "store")], env=FIXTURE_ENV, capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0 and run.stdout.strip() == "2", run.stderr
+
+
 def test_resume_refuses_a_store_of_another_run(tmp_path):
     run_cases(toy_cases([1]), square, open_store(tmp_path), InlinePool())
     with pytest.raises(StoreError, match="different run .*tool"):

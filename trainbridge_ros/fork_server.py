@@ -14,16 +14,22 @@ and with one BLAS thread (two workers on two cores would each start a BLAS threa
 worker inherits both from it, and the parent's own environment is left as it was. A worker sees the environment
 of the server's start, not later changes to the parent's (a spawned worker saw the parent's of the moment).
 
+The server runs the main script again (as `__mp_main__`), so a script that starts a pool from its top level
+without the `if __name__ == "__main__":` guard would start one inside the server too: multiprocessing then fails
+in every process it starts, in a flood of tracebacks. `start` refuses such a call first, with UnguardedMainError.
+
 This module imports nothing of the package, so the command line can start the server before the verb's own
 imports (tools/cli.py), and the two start-ups overlap.
 """
 
 from __future__ import annotations
 
+import ast
 import multiprocessing
 import multiprocessing.forkserver as mp_forkserver
 import os
 import signal
+import sys
 import threading
 from collections.abc import Callable
 from multiprocessing.context import BaseContext
@@ -33,6 +39,10 @@ BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 WARM_UP_VAR = "TRAINBRIDGE_FORK_SERVER_WARM_UP"  # module:function the server runs once at its start
 PRELOAD = ["__main__", "trainbridge_ros.runner.server_preload"]  # multiprocessing's default is ['__main__']
 _launched_with: dict[int, str] = {}  # server pid -> the warm-up it was started with (in the parent)
+
+
+class UnguardedMainError(RuntimeError):
+    """A pool of worker processes started by the main script's top-level code, outside its __main__ guard."""
 
 
 def context() -> BaseContext:
@@ -58,6 +68,7 @@ def start(warm_up: str) -> bool:
     one, or by someone else in this process): the caller then warms up itself, so a cold cache is still
     compiled once, and the workers load it at their first case.
     """
+    check_main_guarded()
     before = _server_pid()
     launch_env = {WARM_UP_VAR: warm_up, **dict.fromkeys(BLAS_THREAD_VARS, "1")}
     saved = {k: os.environ.get(k) for k in launch_env}
@@ -83,6 +94,36 @@ def start(warm_up: str) -> bool:
     if warm_up.startswith("__main__:"):  # the server cannot import the parent's main module by that name
         return False
     return not warm_up or (pid is not None and _launched_with.get(pid) == warm_up)
+
+
+def check_main_guarded() -> None:
+    """Raise UnguardedMainError when this call comes from the main script's top-level code outside an
+    `if __name__ == ...:` block (which the server would run again); `python -c`, a REPL or a notebook cell
+    has no script to run again and passes."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if path is None:
+        return
+    frame = sys._getframe(1)
+    while frame is not None and not (frame.f_code.co_name == "<module>" and frame.f_globals is vars(main)
+                                     and frame.f_code.co_filename == path):
+        frame = frame.f_back
+    if frame is None:
+        return
+    try:
+        with open(path, encoding="utf-8") as f:
+            tree = ast.parse(f.read(), path)
+    except (OSError, SyntaxError, ValueError):  # no source to read (a zip app, a file since removed)
+        return
+    line = frame.f_lineno
+    statement = next((node for node in tree.body if node.lineno <= line <= (node.end_lineno or node.lineno)), None)
+    if isinstance(statement, ast.If) and any(isinstance(n, ast.Name) and n.id == "__name__"
+                                             for n in ast.walk(statement.test)):
+        return
+    raise UnguardedMainError(
+        f"{path}, line {line}: worker processes were asked for by the script's top-level code, which each worker "
+        "process runs again when it starts: put that code under `if __name__ == \"__main__\":` (or use one "
+        "worker, workers=1)")
 
 
 def detach_worker() -> None:

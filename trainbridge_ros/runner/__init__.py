@@ -41,7 +41,7 @@ How a tool uses it::
 """
 
 from .case import Case
-from .errors import SchedulerUnreachableError, StoreError, WorkerDiedError
+from .errors import SchedulerUnreachableError, StoreError, UnguardedMainError, WorkerDiedError
 from .pools import DaskPool, ExecutorPool, InlinePool, LocalPool, Pool, open_pool
 from .run import Outcome, Terminated, run_cases
 from .store import COMPLETE, INCOMPLETE, RUNNING, STATUS_FAILED, STATUS_OK, CaseStore
@@ -49,4 +49,5 @@ from .workers import scenario_metrics, warm_solver_cache
 
 __all__ = ["Case", "CaseStore", "Outcome", "Pool", "InlinePool", "LocalPool", "DaskPool", "ExecutorPool",
            "open_pool", "run_cases", "scenario_metrics", "warm_solver_cache", "StoreError", "WorkerDiedError",
-           "SchedulerUnreachableError", "Terminated", "RUNNING", "INCOMPLETE", "COMPLETE", "STATUS_OK", "STATUS_FAILED"]
+           "UnguardedMainError", "SchedulerUnreachableError", "Terminated", "RUNNING", "INCOMPLETE", "COMPLETE",
+           "STATUS_OK", "STATUS_FAILED"]

@@ -1,5 +1,10 @@
 """Errors of the study runner."""
 
+from ..fork_server import UnguardedMainError
+
+__all__ = ["StoreError", "WorkerDiedError", "SchedulerUnreachableError", "UnguardedMainError"]
+# UnguardedMainError is raised by the fork server's start and defined there (that module imports nothing)
+
 
 class StoreError(ValueError):
     """A per-case store cannot be used as asked (e.g. --resume on a store of a different run)."""

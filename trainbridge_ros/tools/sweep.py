@@ -13,10 +13,12 @@ One speed with `--set solver.history=stream` streams its time history into OUT/t
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 import warnings
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -42,7 +44,6 @@ from ..runner.workers import METRIC_COLUMNS
 from ..tables import write_csv
 from .arguments import output_folder, override, parse_speeds, positive_int, speeds
 from .exit_codes import ExitCode
-from .plots import speed_curves, time_histories
 from .progress import Progress
 
 __all__ = ["main", "parser", "parse_speeds", "parse_overrides", "CSV_COLUMNS"]
@@ -53,6 +54,13 @@ OUTPUTS = ("sweep.csv", "summary.json", "impact_factor.png", "dynamic_factor.png
            "time_history.npz", "deflection_history.png", "wheel_load_history.png")
 STORE = "cases"
 HISTORY_DIR = "time_history"  # the streamed time history of one speed (solver.history: stream)
+
+
+def plots() -> ModuleType:
+    """tools/plots.py, imported when first needed: matplotlib's import (0.3-0.6 s) then runs while a local
+    pool's last cases run, on the core of the worker that has finished (run_cases' while_last_run), instead
+    of before the first case."""
+    return importlib.import_module(f"{__package__}.plots")
 
 
 def parser(prog: str = "sweep") -> argparse.ArgumentParser:
@@ -87,7 +95,7 @@ def write_single(sc: api.Scenario, out: Path) -> dict[str, Any]:
         print(f"time history streamed to {sc['solver.history_path']}")
     else:
         save_npz(res, out)
-    time_histories(res, out, speed)
+    plots().time_histories(res, out, speed)
     return res.metrics
 
 
@@ -123,7 +131,8 @@ def run_many(base: api.Scenario, cases: list[Case], store: CaseStore,
         store.open(["speed_kmh"], METRIC_COLUMNS, fingerprint, resume=args.resume)  # once the pool is there
         remove_outputs(store.folder, store=False)
         try:
-            outcome = run_cases(cases, scenario_metrics, store, pool, progress=Progress("sweep", len(cases)))
+            outcome = run_cases(cases, scenario_metrics, store, pool, progress=Progress("sweep", len(cases)),
+                                while_last_run=plots)
         except KeyboardInterrupt:
             n_ok = len(store.done_ids() & {c.id for c in cases})
             print(f"sweep: interrupted: {n_ok} of {len(cases)} speeds stored in {store.csv_path} (marked "
@@ -189,7 +198,7 @@ def write_outputs(base: api.Scenario, rows: list[dict[str, Any]], out: Path, pro
     summary = api.sweep_summary(base, rows)
     write_atomic(out / "summary.json", json.dumps(summary, indent=2, default=float))
     if len(rows) > 1:
-        speed_curves(rows, out, base["metrics.unloading_limit"])
+        plots().speed_curves(rows, out, base["metrics.unloading_limit"])
     print_headline(summary, rows, out)
 
 
