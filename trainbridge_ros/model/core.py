@@ -24,6 +24,10 @@ from .contact import ContactKind
 # --- constants and types -------------------------------------------------------------------------------
 
 MAX_NEWTON = 40
+# a chord update (the first update's factor reused) must cut the contact residual at least this many times, else
+# the Newton matrix is factorised anew (a stall guard: over the first 3000 steps of a 50-car pass each chord
+# update cut it 3e-6-fold in the median and 5e-4-fold at worst)
+CHORD_RATE = 10.0
 BAND = 5  # half-bandwidth of the track+deck matrices as assembled (Rayleigh damping); see band_solve_fixed
 # widest half-bandwidth kept in row layout (band_solve_rows); wider factors (modal deck damping couples every
 # deck DOF) keep scipy's upper layout. Also the zero padding the structure's work vectors carry.
@@ -321,13 +325,14 @@ def span_matvec2_add(m: RowSpanPair, x: np.ndarray, y: np.ndarray, out: np.ndarr
 
 
 @nb.njit(cache=True)
-def band_lu_solve(J: np.ndarray, band: int, x: np.ndarray) -> None:
-    """Solve J x = b in place (x holds b) for J in centred band storage J[i, band + j - i] (destroyed).
+def band_lu_factor(J: np.ndarray, band: int) -> None:
+    """LU of J in centred band storage J[i, band + j - i], in place: U on and above the diagonal, the
+    multipliers of L (unit diagonal) below it.
 
-    LU without pivoting: for the contact Newton matrix J = I + D Q (D >= 0 diagonal, Q symmetric positive
+    No pivoting: for the contact Newton matrix J = I + D Q (D >= 0 diagonal, Q symmetric positive
     semi-definite) the leading minors are those of the SPD I + D^1/2 Q D^1/2, so every pivot is >= 1.
     """
-    n = x.size
+    n = J.shape[0]
     pivot_row = np.empty(band)  # J[k, k + 1 .. top - 1], copied: the row updates then read another array
     for k in range(n):
         piv = 1.0 / J[k, band]
@@ -337,11 +342,23 @@ def band_lu_solve(J: np.ndarray, band: int, x: np.ndarray) -> None:
             pivot_row[m] = J[k, band + 1 + m]
         for i in range(k + 1, top):
             factor = J[i, band + k - i] * piv
+            J[i, band + k - i] = factor
             if factor != 0.0:
                 base = band + k + 1 - i
                 for m in range(width):
                     J[i, base + m] -= factor * pivot_row[m]
-                x[i] -= factor * x[k]
+
+
+@nb.njit(cache=True)
+def band_lu_solve(J: np.ndarray, band: int, x: np.ndarray) -> None:
+    """Solve J x = b in place (x holds b) with J factorised by band_lu_factor (kept: a chord update reuses it)."""
+    n = x.size
+    for k in range(n):
+        xk = x[k]
+        for i in range(k + 1, min(n, k + band + 1)):
+            factor = J[i, band + k - i]
+            if factor != 0.0:
+                x[i] -= factor * xk
     for k in range(n - 1, -1, -1):
         s = x[k]
         for j in range(k + 1, min(n, k + band + 1)):
@@ -466,7 +483,9 @@ def solve_contact(wheels: Wheels, d: np.ndarray, Q: np.ndarray, P: np.ndarray, w
     """Newton on P = f(d - Q P) until the force residual < tol [N]; P holds the guess and the answer.
 
     Q (symmetric, positive semi-definite) and the Newton matrix J = I + diag(f') Q are in centred band
-    storage. Returns the number of updates (-1: not converged).
+    storage. The first update factorises J; later ones reuse that factor (chord updates: the slopes f' have
+    moved by the first update's small change only) while each cuts the residual CHORD_RATE-fold or more,
+    else J is factorised anew. Returns the number of updates (-1: not converged).
     """
     nw, b = d.size, wheels.band
     kind, coef, tension, tol = wheels.kind, wheels.coefficient, wheels.tension, wheels.tol
@@ -474,6 +493,7 @@ def solve_contact(wheels: Wheels, d: np.ndarray, Q: np.ndarray, P: np.ndarray, w
     for i in range(nw):
         for k in range(2 * b + 1):
             QT[k, i] = Q[i, k]
+    last = np.inf
     for it in range(MAX_NEWTON):
         # delta = d - Q P, each wheel's terms subtracted in the order of j; the offsets j - i outermost, so
         # the wheels' sums are independent chains over contiguous rows of QT
@@ -489,11 +509,14 @@ def solve_contact(wheels: Wheels, d: np.ndarray, Q: np.ndarray, P: np.ndarray, w
             res = max(res, abs(R[i]))
         if res < tol:  # force residual [N] small enough: the last update converged
             return it
-        for i in range(nw):  # whole rows: the entries beyond the matrix's corners are never read
-            row, q_row, f = J[i], Q[i], slope[i]
-            for k in range(2 * b + 1):
-                row[k] = f * q_row[k]
-            row[b] += 1.0
+        if it == 0 or res > last / CHORD_RATE:  # the first update, or the chord stalls: factorise J here
+            for i in range(nw):  # whole rows: the entries beyond the matrix's corners are never read
+                row, q_row, f = J[i], Q[i], slope[i]
+                for k in range(2 * b + 1):
+                    row[k] = f * q_row[k]
+                row[b] += 1.0
+            band_lu_factor(J, b)
+        last = res
         band_lu_solve(J, b, R)
         for i in range(nw):
             P[i] -= R[i]
