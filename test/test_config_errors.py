@@ -21,6 +21,13 @@ def test_unknown_key_suggests_the_right_one():
     fails({"train.sped_kmh": 300.0}, "train.sped_kmh", "not a known key", "did you mean train.speed_kmh")
 
 
+def test_unknown_key_lists_its_section():
+    """No close match for 'dt': the message lists the keys of solver, so time_step_s can be found."""
+    msg = fails({"solver.dt": 1e-4}, "solver.dt", "not a known key", "keys of solver:", "time_step_s",
+                "record_every")
+    assert "(+overrides)" in msg
+
+
 def test_missing_key(tmp_path):
     text = api.load("single_span").source
     lines = [ln for ln in open(text).read().splitlines() if "wheelset_mass_kg" not in ln]

@@ -134,16 +134,25 @@ def load_scenario(path: str | os.PathLike, overrides: Mapping[str, Any] | None =
         raise ConfigError("<file>", str(p), f"valid YAML ({exc})", str(p)) from exc
     flat = flatten_params_file(doc, str(p))
     flat.update(overrides or {})
-    return validate(flat, str(p))
+    return validate(flat, f"{p} (+overrides)" if overrides else str(p))
+
+
+def unknown_key_hint(key: str) -> str:
+    """The nearest known key, and the keys of the same section, so a misremembered name can be looked up."""
+    near = difflib.get_close_matches(key, SCHEMA.keys(), n=1)
+    hint = f"; did you mean {near[0]}?" if near else ""
+    section = key.rpartition(".")[0]
+    siblings = sorted(k.rpartition(".")[2] for k in SCHEMA if k.rpartition(".")[0] == section)
+    if siblings:
+        hint += f" (keys of {section}: {', '.join(siblings)})"
+    return hint
 
 
 def validate(flat: Mapping[str, Any], source: str = "") -> Scenario:
     """Type, range and cross-field checks; raises ConfigError naming the first bad key."""
     for key in flat:
         if key not in SCHEMA:
-            near = difflib.get_close_matches(key, SCHEMA.keys(), n=1)
-            hint = f"; did you mean {near[0]}?" if near else ""
-            raise ConfigError(key, flat[key], f"not a known key{hint}", source)
+            raise ConfigError(key, flat[key], f"not a known key{unknown_key_hint(key)}", source)
     vehicle = flat.get("train.vehicle")
     if vehicle is None:
         raise ConfigError("train.vehicle", None, "required", source)
