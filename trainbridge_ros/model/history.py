@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .available_memory import available_memory_bytes
 from .errors import ConfigError, HistoryError
 from .result import RunResult
 from .validity import check_finite_arrays
@@ -404,18 +405,6 @@ def check_target(folder: Path, overwrite: bool, need_bytes: int) -> None:
         raise ConfigError(PATH_KEY, str(folder), f"a disk with room for the history: it needs {need_bytes / 1e6:.1f} "
                           f"MB, {free / 1e6:.1f} MB are free there; keep fewer rows (solver.record_every) or "
                           "choose another disk")
-
-
-def available_memory_bytes() -> int | None:
-    """MemAvailable of /proc/meminfo (what can be allocated without swapping), None where there is none."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        return None
-    return None
 
 
 def check_memory(system: System, need_bytes: int) -> None:
