@@ -9,14 +9,11 @@ full (dense) computation it replaces.
 import numpy as np
 import pytest
 import scipy.linalg as sla
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from trainbridge_ros import api
 from trainbridge_ros.model import operators
 from trainbridge_ros.model.operators import StructureOps
 from trainbridge_ros.model.solver import CoupledStepper, allocate
-from trainbridge_ros.model.static import load_vectors, static_reference
 from trainbridge_ros.model.system import build_system
 
 
@@ -78,23 +75,6 @@ def test_window_and_band_do_not_grow_with_the_train():
     assert long.structure_ops.window == short.structure_ops.window
     assert long.wheels.band == short.wheels.band
     assert long.structure_ops.operators.inverse_window.shape[1] == 2 * short.structure_ops.window + 1
-
-
-@pytest.mark.parametrize("scenario", ["single_span", "two_span"])
-def test_static_reference_equals_direct_solve(scenario):
-    """Influence lines over each wheel's reach against K^-1 of the load vector at every position."""
-    system = build_system(api.load(scenario, {"train.n_cars": 1}))
-    step = 0.1
-    ref = static_reference(system, step)
-    st, veh = system.structure, system.vehicle
-    x_lead = np.arange(st.bridge_start, st.bridge_end + veh.length + step, step)
-    loads = load_vectors(system, x_lead[:, None] + veh.wheel_offsets, veh.static_loads)
-    U = spla.splu(sp.csc_matrix(st.K)).solve(loads)
-    dofs = st.deck_w_dofs
-    W = np.where(dofs[:, None] >= 0, U[np.clip(dofs, 0, None)], 0.0)
-    assert np.max(np.abs(ref["envelope"] - W.max(axis=1))) <= 1e-12 * W.max()
-    assert ref["max"] == pytest.approx(W.max(), rel=1e-12)
-    assert ref["lead_x"] == pytest.approx(x_lead[np.unravel_index(np.argmax(W), W.shape)[1]])
 
 
 def test_metrics_are_taken_on_every_step_whatever_is_recorded():

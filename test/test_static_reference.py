@@ -16,25 +16,25 @@ from trainbridge_ros.model.static import load_vectors, static_reference
 from trainbridge_ros.model.system import build_system
 
 
-def direct_deck_deflection(system, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """(n_deck, n_positions) deck deflection with the train at every lead position, and those positions."""
+def direct_deck_deflection(system, step: float) -> np.ndarray:
+    """(n_deck, n_positions) deck deflection with the train at every lead position."""
     st, veh = system.structure, system.vehicle
     x_lead = np.arange(st.bridge_start, st.bridge_end + veh.length + step, step)
     U = spla.splu(sp.csc_matrix(st.K)).solve(load_vectors(system, x_lead[:, None] + veh.wheel_offsets,
                                                           veh.static_loads))
     dofs = st.deck_w_dofs
-    return np.where(dofs[:, None] >= 0, U[np.clip(dofs, 0, None)], 0.0), x_lead
+    return np.where(dofs[:, None] >= 0, U[np.clip(dofs, 0, None)], 0.0)
 
 
 def assert_matches_direct(system, step: float) -> None:
     ref = static_reference(system, step)
-    W, x_lead = direct_deck_deflection(system, step)
+    W = direct_deck_deflection(system, step)
     assert np.max(np.abs(ref["envelope"] - W.max(axis=1))) <= 1e-12 * W.max()
     assert ref["max"] == pytest.approx(W.max(), rel=1e-12)
-    # the train position of the worst deflection: one where the direct solve attains it (the paper train's two
-    # bogies make near-ties, within round-off, between positions metres apart)
-    at = np.flatnonzero(np.isclose(x_lead, ref["lead_x"], rtol=0, atol=1e-9))
-    assert at.size == 1 and W[ref["node"], at[0]] == pytest.approx(W.max(), rel=1e-12)
+    # the deck node of the worst deflection: one where the direct solve attains it (the paper train's two bogies
+    # make near-ties, within round-off, between train positions metres apart, so no position is reported)
+    assert W[ref["node"]].max() == pytest.approx(W.max(), rel=1e-12)
+    assert ref["x"] == system.structure.deck_x[ref["node"]]
 
 
 def test_paper_case_at_the_metrics_step_equals_direct_solve():
@@ -51,3 +51,8 @@ def test_long_train_in_one_or_many_chunks_equals_direct_solve(monkeypatch, work_
                                                    "track.rail_elements_per_segment": 1}))
     monkeypatch.setattr(static, "WORK_ENTRIES", work_entries)
     assert_matches_direct(system, 0.1)
+
+
+@pytest.mark.parametrize("scenario", ["single_span", "two_span"])
+def test_one_car_on_either_bridge_equals_direct_solve(scenario):
+    assert_matches_direct(build_system(api.load(scenario, {"train.n_cars": 1})), 0.1)

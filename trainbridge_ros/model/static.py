@@ -148,5 +148,4 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
                     W[a - k:b - k] += lines[a - start:b - start] * veh.static_loads[w]
     W = W.T  # (n_deck, n_positions)
     node, pos = np.unravel_index(np.argmax(W), W.shape)
-    return {"envelope": W.max(axis=1), "max": float(W[node, pos]), "node": int(node),
-            "x": float(st.deck_x[node]), "lead_x": float(x_lead[pos])}
+    return {"envelope": W.max(axis=1), "max": float(W[node, pos]), "node": int(node), "x": float(st.deck_x[node])}
