@@ -210,3 +210,21 @@ def test_non_finite_gauge_positions_exit_2(tmp_path, capsys, args):
     p = raw_export(tmp_path / "x.csv", T, UE)
     assert import_strain.main([str(p), *args, "--out", str(tmp_path / "b")]) == 2
     assert f"{args[0]}: not a list of finite numbers" in capsys.readouterr().err and not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize("late", [True, False])
+def test_digit_grouping_with_decimal_commas_is_refused_naming_the_line(tmp_path, capsys, late):
+    """'1.000' in a decimal-comma export is a thousand microstrain with a grouping dot: it read as 1.0 with exit 0.
+    Grouped cells after the first rows stop the import at their line; in the first rows, at the layout."""
+    rows = (["0,000;998,5", "0,002;999,0", "0,004;1.000", "0,006;1.001,5"] if late
+            else ["0,000;1.534,2", "0,002;1.535,0"])
+    p = tmp_path / "grouped.csv"
+    p.write_text("Zeit;SG1\ns;µm/m\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    out = tmp_path / "b"
+    assert import_strain.main([str(p), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "thousands separator" in err and str(p) in err and not out.exists()
+    if late:
+        assert "grouped.csv:5" in err and "'1.000'" in err
+    with pytest.raises(MeasuredDataError, match="thousands separator"):
+        read_delimited(p)

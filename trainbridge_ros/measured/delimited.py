@@ -16,7 +16,18 @@ from pathlib import Path
 import numpy as np
 
 from .recording import MeasuredDataError, Recording
-from .textlayout import COMMENT, MAX_SPAN_S, SNIFF_LINES, TextLayout, TimeKind, number, parse_datetime, sniff, split
+from .textlayout import (
+    COMMENT,
+    MAX_SPAN_S,
+    SNIFF_LINES,
+    TextLayout,
+    TimeKind,
+    grouping_hint,
+    number,
+    parse_datetime,
+    sniff,
+    split,
+)
 from .units import ChannelUnit
 
 BLOCK_ROWS = 20000
@@ -156,7 +167,7 @@ class DelimitedReader:
 
     def _fast(self, raw: list[str], count: int) -> tuple[np.ndarray, np.ndarray] | None:
         """All rows at once through numpy's text parser; None when a row needs a closer look (a comment,
-        an empty or NaN cell, a non-finite time, a row with another number of fields)."""
+        an empty or NaN cell, a non-finite time, a row with another number of fields, a grouped digit)."""
         lay = self.layout
         text = "".join(raw)
         fields = field_counts(text, lay.delimiter)
@@ -165,6 +176,8 @@ class DelimitedReader:
         if lay.delimiter:
             text = text.replace(lay.delimiter, " ")
         if lay.decimal == ",":
+            if "." in text:  # digit grouping: the row-by-row path refuses it, naming the line
+                return None
             text = text.replace(",", ".")
         try:
             with warnings.catch_warnings():
@@ -202,8 +215,9 @@ class DelimitedReader:
                 try:
                     values[i, j] = number(fields[c], lay.decimal)
                 except ValueError:
-                    raise MeasuredDataError(self.path, f"non-numeric field {fields[c][:30]!r} in column {c} "
-                                                       f"of a data row", no) from None
+                    raise MeasuredDataError(self.path, f"non-numeric field {fields[c][:30]!r} in column {c} of a "
+                                                       f"data row{grouping_hint([fields[c]], lay.decimal)}",
+                                            no) from None
         values[~np.isfinite(values)] = np.nan
         return t, values
 
@@ -219,8 +233,8 @@ class DelimitedReader:
                 return int(cell)
             value = number(cell, lay.decimal) * lay.time_scale_s
         except ValueError:
-            raise MeasuredDataError(self.path, f"time cell {cell[:40]!r} is not a {lay.time_kind.value} value",
-                                    no) from None
+            raise MeasuredDataError(self.path, f"time cell {cell[:40]!r} is not a {lay.time_kind.value} value"
+                                               f"{grouping_hint([cell], lay.decimal)}", no) from None
         if not np.isfinite(value):
             raise MeasuredDataError(self.path, f"time cell {cell!r} is not a finite number", no)
         return value

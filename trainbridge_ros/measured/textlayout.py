@@ -92,11 +92,27 @@ def is_datetime(text: str) -> bool:
     return True
 
 
+DIGIT_GROUPING = ("digits grouped by a thousands separator (a '.' with decimal commas, or both marks in one cell: "
+                  "'1.534' must not read as 1.534), which is not read: export the numbers without digit grouping")
+
+
 def number(text: str, decimal: str) -> float:
-    """A float of a data cell; empty and NaN cells are NaN (dropouts). Raises ValueError otherwise."""
+    """A float of a data cell; empty and NaN cells are NaN (dropouts). Raises ValueError otherwise, also for a
+    '.' in a decimal-comma cell: there it can only group digits, and '1.534' must not read as 1.534."""
     if not text or text.lower() in ("nan", "-nan", "n/a", "na"):
         return float("nan")
-    return float(text.replace(",", ".") if decimal == "," else text)
+    if decimal == ",":
+        if "." in text:
+            raise ValueError(DIGIT_GROUPING)
+        text = text.replace(",", ".")
+    return float(text)
+
+
+def grouping_hint(fields: list[str], decimal: str) -> str:
+    """'; <why>' when a cell that is no number groups its digits (a '.' with decimal commas, or both marks)."""
+    grouped = any(("." in f and "," in f) or (decimal == "," and "." in f and f.lstrip("+-").replace(".", "").isdigit())
+                  for f in fields)
+    return f"; {DIGIT_GROUPING}" if grouped else ""
 
 
 def _delimiter(lines: list[str], given: str | None) -> str | None:
@@ -184,8 +200,9 @@ def sniff(path: object, lines: list[tuple[int, str]], *, delimiter: str | None =
             start = k
             break
     if start is None:
+        hint = grouping_hint([f for r in rows for f in r], dec)
         raise MeasuredDataError(path, f"no data row in the first {len(lines)} non-comment lines (line "
-                                      f"{lines[0][0]}: {texts[0][:60]!r}); check --delimiter / --decimal")
+                                      f"{lines[0][0]}: {texts[0][:60]!r}); check --delimiter / --decimal{hint}")
     first = _merge_split_datetime(rows[start], tc) if split_dt else rows[start]
     n_fields = len(first)
     before = [r for r in rows[:start] if len(r) == n_fields]
