@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..atomic_files import write_atomic
 from .available_memory import available_memory_bytes
 from .errors import ConfigError, HistoryError
 from .result import RunResult
@@ -284,13 +285,7 @@ def npy_header(array_shape: tuple[int, ...]) -> bytes:
 
 def replace_json(path: Path, state: dict[str, Any], durable: bool) -> None:
     """Write `state` beside `path` and rename it over, so a reader sees the old or the new state, never half."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w") as fh:
-        json.dump(state, fh, indent=1, allow_nan=False)
-        fh.flush()
-        if durable:
-            os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(state, indent=1, allow_nan=False), durable)
 
 
 def read_rows(path: Path, n_rows: int, columns: int) -> np.ndarray:

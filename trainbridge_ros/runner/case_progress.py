@@ -10,12 +10,13 @@ pool) it calls the progress line directly. Dask workers may run on other machine
 from __future__ import annotations
 
 import inspect
-import os
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
+
+from ..atomic_files import write_atomic
 
 REPORT_EVERY_S = 1.0  # a reporter writes at most this often (a short case writes nothing)
 
@@ -40,9 +41,7 @@ class FileReporter:
         if now - self._last < REPORT_EVERY_S:
             return
         self._last = now
-        tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(repr(float(fraction)))
-        os.replace(tmp, self.path)
+        write_atomic(self.path, repr(float(fraction)), durable=False)  # a lost update is replaced within a second
 
 
 def report_to(worker: Callable[..., Mapping[str, Any]], reporter: Callable[[float], None],

@@ -19,22 +19,13 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..atomic_files import write_atomic
 from .errors import StoreError
 
 STATUS_OK = "ok"
 STATUS_FAILED = "failed"
 BOOK_COLUMNS = ("case_id", "status", "error", "elapsed_s")
 RUNNING, INCOMPLETE, COMPLETE = "running", "incomplete", "complete"
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Replace `path` by `text` so that a reader sees the old or the new content, never half of it."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def parse_cell(text: str) -> Any:

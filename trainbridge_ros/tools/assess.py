@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +36,7 @@ from ..assessment import (
     verdicts,
     warm_up,
 )
+from ..atomic_files import write_atomic
 from ..model import en1991
 from ..model.consist import load_catalogue
 from ..model.errors import ConfigError
@@ -167,16 +166,9 @@ def write_outputs(out: Path, sc: api.Scenario, bridge: BridgeFacts, facts: list[
     doc = {"scenario": sc["scenario.name"], "source": sc.source, "max_line_speed_kmh": args.max_line_speed_kmh,
            "overall": overall(checks), "checks": checks, **facts_json(bridge, facts),
            "passages": [{k: r[k] for k in LABELS + RESULT_COLUMNS + VEHICLE_COLUMNS if k in r} for r in rows]}
-    _write_atomic(out / "assessment.json", json.dumps(doc, indent=2, default=float))
+    write_atomic(out / "assessment.json", json.dumps(doc, indent=2, default=float))
     plots = envelope_plots(out, bridge, facts, rows)
-    _write_atomic(out / "assessment.md", markdown(sc, bridge, facts, checks, rows, args, plots))
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    write_atomic(out / "assessment.md", markdown(sc, bridge, facts, checks, rows, args, plots))
 
 
 def envelope_plots(out: Path, bridge: BridgeFacts, facts: list[TrainFacts], rows: list[dict[str, Any]]) -> list[str]:

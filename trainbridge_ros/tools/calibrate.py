@@ -15,6 +15,7 @@ from pathlib import Path
 
 from .. import api
 from ..api import parse_overrides
+from ..atomic_files import write_atomic
 from ..identify import IdentificationError, gauge_layout
 from ..identify.calibration import calibrate, parse_fit_keys
 from ..measured.bags import read_strain
@@ -34,12 +35,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     help="float keys or list_key[i] to fit, e.g. bridge.youngs_modulus_pa,"
                          "bridge.support_stiffness_n_per_m[1]")
     return ap.parse_args(argv)
-
-
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,9 +11,9 @@ import json
 import math
 import os
 import sys
-import tempfile
 from pathlib import Path
 
+from ..atomic_files import write_atomic
 from ..measured.bags import read_strain
 from ..measured.comparison import CompareOptions, compare_channel, match_channels
 from ..measured.conditioning import Signal
@@ -93,11 +93,7 @@ def check_out(out: Path) -> None:
 
 def write_json(path: Path, data: dict) -> None:
     """Strict JSON (no NaN / Infinity), replaced in one step so a failure leaves the old file or none."""
-    text = json.dumps(data, indent=2, allow_nan=False)
-    fd, tmp = tempfile.mkstemp(prefix=".compare-", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(data, indent=2, allow_nan=False))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -15,6 +15,7 @@ from typing import TypeVar
 
 from .. import api
 from ..api import parse_overrides
+from ..atomic_files import write_atomic
 from ..identify import IdentificationError, LineSource, calibration_lines, gauge_layout, identify_recording
 from ..measured.bags import read_strain
 from ..measured.recording import MeasuredDataError
@@ -99,9 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     summary = result.summary()
     summary.update(measured=str(a.measured), scenario=sc.source, channels=list(result.fit.data.names))
-    tmp = out / ".identify.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2, default=float))
-    tmp.replace(out / "identify.json")
+    write_atomic(out / "identify.json", json.dumps(summary, indent=2, default=float))
     fit = result.fit
     strain_overlay(fit.data.t, {"measured (low-passed)": fit.data.strain, "B-WIM fit": fit.fitted},
                    fit.data.names, out / "identify.png",

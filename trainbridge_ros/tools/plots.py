@@ -11,6 +11,7 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from ..atomic_files import save_figure_atomic  # noqa: E402
 from ..model.solver import RunResult  # noqa: E402
 
 MAX_PLOT_ROWS = 20000  # time-history rows drawn per line (a figure 8 in wide holds under 1000 pixels)
@@ -41,8 +42,10 @@ def speed_curves(rows: list[dict[str, Any]], out: Path, limit: float) -> list[Pa
 def save(fig: plt.Figure, path: Path, dpi: int = 110) -> Path:
     """Lay out, write and close a figure."""
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    try:
+        save_figure_atomic(fig, path, dpi=dpi)
+    finally:
+        plt.close(fig)
     return path
 
 

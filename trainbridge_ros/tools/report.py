@@ -21,6 +21,7 @@ import numpy as np  # noqa: E402
 from scipy.signal import find_peaks  # noqa: E402
 
 from .. import api  # noqa: E402
+from ..atomic_files import write_atomic  # noqa: E402
 from ..model.closed_form import moving_force_midspan  # noqa: E402
 from ..model.partition import run_partitioned  # noqa: E402
 from ..model.strain import GaugeLayout, StrainGauges  # noqa: E402
@@ -373,8 +374,8 @@ def main(argv: list[str] | None = None) -> int:
                        ("sensitivity", lambda: sensitivity(numbers, args.workers))):
         print(f"report: {name} ...", file=sys.stderr, flush=True)
         step()
-    (fig_dir / "numbers.json").write_text(json.dumps(numbers, indent=2, default=float))
-    (out / "validation.md").write_text(render(numbers))
+    write_atomic(fig_dir / "numbers.json", json.dumps(numbers, indent=2, default=float))
+    write_atomic(out / "validation.md", render(numbers))
     print(f"report: wrote {out / 'validation.md'} and {fig_dir}/", file=sys.stderr)
     return ExitCode.OK
 

@@ -14,6 +14,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..atomic_files import write_atomic
 from ..model.errors import ConfigError, SolverError
 from ..runner import CaseStore, StoreError, open_pool, run_cases, scenario_metrics, warm_solver_cache
 from ..runner.errors import SchedulerUnreachableError
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None, prog: str = "study") -> int:
         print(f"{prog}: case {row['case_id']} (point {row['point']} {row['block']}, {row['speed_kmh']:g} km/h) "
               f"failed: {row['error']}", file=sys.stderr)
     results = analyse(spec, outcome.rows, outcome.failed)
-    (out / RESULTS).write_text(json.dumps(results, indent=2))
+    write_atomic(out / RESULTS, json.dumps(results, indent=2))
     study_figures(results, out)
     print_headline(results, out)
     if outcome.failed:

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from .. import api
+from ..atomic_files import write_atomic
 from ..model.errors import ConfigError, SolverError
 from ..model.history import STREAM, remove_history
 from ..model.validity import check_deflection
@@ -37,7 +38,6 @@ from ..runner import (
     warm_solver_cache,
 )
 from ..runner.errors import SchedulerUnreachableError
-from ..runner.store import write_atomic
 from ..runner.workers import METRIC_COLUMNS
 from ..tables import write_csv
 from .arguments import output_folder, override, parse_speeds, positive_int, speeds
