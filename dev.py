@@ -95,14 +95,33 @@ def main() -> int:
     elif what == "report":
         sh(BIN / "trainbridge", "report", "--out", "docs")
     else:
-        sh(PY, "benchmarks/bench_core.py")
-        sh(PY, "benchmarks/bench_paper_floor.py")
-        sh(PY, "benchmarks/bench_memory.py")
-        sh(PY, "benchmarks/bench_sweep.py")
-        sh(PY, "benchmarks/bench_graph.py")
-        sh(PY, "benchmarks/bench_study.py")
-        sh(PY, "benchmarks/bench_assess.py")
+        bench()
     return 0
+
+
+BENCHMARKS = ("bench_core", "bench_paper_floor", "bench_memory", "bench_sweep", "bench_graph", "bench_study",
+              "bench_assess")
+TARGET_PREFIX = "target: "  # benchmarks/targets.py writes these lines
+
+
+def bench() -> None:
+    """Every benchmark in turn, its output shown as it comes; then the targets each one stated, at a glance."""
+    stated: list[tuple[str, str]] = []
+    for name in BENCHMARKS:
+        cmd = [str(PY), f"benchmarks/{name}.py"]
+        print("+", " ".join(cmd), flush=True)
+        with subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, text=True, bufsize=1) as proc:
+            for line in proc.stdout:
+                print(line, end="", flush=True)
+                if line.startswith(TARGET_PREFIX):
+                    stated.append((name, line[len(TARGET_PREFIX):].rstrip()))
+        if proc.returncode:
+            raise subprocess.CalledProcessError(proc.returncode, cmd)
+    print("\ntargets at a glance (each line from the benchmark named, against its baseline in the same run):")
+    for name, line in stated:
+        print(f"  {name:18s} {line}")
+    met = sum(line.endswith("-> met") for _, line in stated)
+    print(f"  {met} of {len(stated)} targets met")
 
 
 if __name__ == "__main__":

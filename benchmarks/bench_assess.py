@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from targets import state  # benchmarks/targets.py: the script's folder is on sys.path
 
 from trainbridge_ros import api
 from trainbridge_ros.model import en1991, lm71, modal
@@ -246,6 +247,8 @@ def main() -> None:
     print(f"assess HSLM-A1..A10, {len(doc['passages'])} passages: median {statistics.median(walls):.1f} s "
           f"(min {min(walls):.1f}, max {max(walls):.1f}) over {len(walls)} runs on {os.cpu_count()} processes "
           "(target <= 300 s)")
+    state("assess: HSLM-A1..A10 full assessment <= 300 s", f"{statistics.median(walls):.1f} s",
+          statistics.median(walls) <= 300)
     print(f"  one passage: modal {1e3 * fe['modal_wall_s']:.0f} ms, FE core {fe['fe_wall_s']:.1f} s "
           f"-> {fe['fe_wall_s'] / fe['modal_wall_s']:.0f}x")
     print(f"  modal vs sine series: deflection {100 * series['deflection_error']:.3f} %, acceleration "

@@ -22,12 +22,15 @@ import tempfile
 import time
 from pathlib import Path
 
+from targets import state  # benchmarks/targets.py: the script's folder is on sys.path
+
 HERE = Path(__file__).resolve().parent
 TARGET_MB = 500.0
 QUANTITIES = ("t", "deck_deflection", "deck_acceleration", "wheel_loads", "rail_deflection", "body_acceleration",
               "wheel_x")
 CHILD = """
 import hashlib, json, resource, sys, time
+
 sys.path.insert(0, {here!r})
 import numpy as np
 import bench_core
@@ -82,6 +85,8 @@ def main() -> int:
     stream = runs["stream, every step"]
     verdict = "met" if stream["peak_mb"] <= TARGET_MB else "NOT met"
     print(f"  streamed: {stream['peak_mb']:.0f} MB peak RSS, target <= {TARGET_MB:.0f} MB: {verdict}")
+    state(f"memory: {args.cars}-car pass streamed <= {TARGET_MB:.0f} MB RSS", f"{stream['peak_mb']:.0f} MB",
+          stream["peak_mb"] <= TARGET_MB)
     same_metrics = all(r["metrics"] == base["metrics"] for r in runs.values())
     same_rows = stream["digests"] == base["digests"]
     print(f"  metrics bitwise identical in all three runs: {same_metrics}; streamed rows bitwise identical to "

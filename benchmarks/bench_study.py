@@ -18,6 +18,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from targets import state  # benchmarks/targets.py: the script's folder is on sys.path
+
 from trainbridge_ros.runner import CaseStore, DaskPool, LocalPool, Pool, run_cases, scenario_metrics, warm_solver_cache
 from trainbridge_ros.runner.workers import METRIC_COLUMNS
 from trainbridge_ros.study import cases, label_columns, load_spec
@@ -67,6 +69,9 @@ def main() -> None:
           f"workers (target <= 10 %); identical rows: {rows_dask == rows}")
     print(f"  {STUDY_SIZE:,} cases at the 2-local-worker pace: {STUDY_SIZE / two / 60:.1f} min (target <= 30 min); "
           f"on Dask: {STUDY_SIZE / dask / 60:.1f} min")
+    state("study: 2 local workers >= 1.8x one", f"{two / one:.2f}x", two / one >= 1.8)
+    state("study: Dask overhead <= 10 % of 2 local workers", f"{100 * (two / dask - 1):+.1f} %", two / dask - 1 <= 0.10)
+    state(f"study: {STUDY_SIZE:,} cases <= 30 min", f"{STUDY_SIZE / two / 60:.1f} min", STUDY_SIZE / two / 60 <= 30)
 
 
 if __name__ == "__main__":
