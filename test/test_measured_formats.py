@@ -228,3 +228,16 @@ def test_digit_grouping_with_decimal_commas_is_refused_naming_the_line(tmp_path,
         assert "grouped.csv:5" in err and "'1.000'" in err
     with pytest.raises(MeasuredDataError, match="thousands separator"):
         read_delimited(p)
+
+
+@pytest.mark.parametrize("decimal", [",", "."])
+def test_quoted_fields_may_hold_the_delimiter(tmp_path, decimal):
+    """A spreadsheet's comma-separated export quotes decimal-comma cells: "0,002","1534,2". Split at every comma,
+    such a file was refused as 'time does not increase' (or, without a time column, as a dead channel)."""
+    cell = (lambda v: f'"{v:.4f}"'.replace(".", ",")) if decimal == "," else (lambda v: f'"{v:.4f}"')
+    p = tmp_path / "sheet.csv"
+    p.write_text('"Zeit","SG1","SG2"\n' + "".join(",".join(cell(v) for v in (t, *row)) + "\n"
+                                                 for t, row in zip(T, UE, strict=True)))
+    rec = read_delimited(p)
+    assert rec.names == ["SG1", "SG2"] and np.allclose(rec.t, T) and np.allclose(rec.strain, 1e-6 * UE, rtol=1e-12)
+    assert DelimitedReader(p).layout.decimal == decimal

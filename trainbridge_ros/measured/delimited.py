@@ -170,6 +170,8 @@ class DelimitedReader:
         an empty or NaN cell, a non-finite time, a row with another number of fields, a grouped digit)."""
         lay = self.layout
         text = "".join(raw)
+        if '"' in text:  # quoted fields may hold the delimiter: split row by row
+            return None
         fields = field_counts(text, lay.delimiter)
         if fields is None or (fields != lay.n_fields).any():
             return None

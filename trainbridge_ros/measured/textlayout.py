@@ -5,6 +5,7 @@ date-time). One pass over a few hundred lines; the data rows are read in blocks 
 
 from __future__ import annotations
 
+import csv
 import re
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -59,8 +60,12 @@ class TextLayout:
 
 
 def split(line: str, delimiter: str | None) -> list[str]:
-    """Fields of one line (stripped; quotes around a field dropped)."""
-    fields = line.split(delimiter) if delimiter else line.split()
+    """Fields of one line (stripped; quotes around a field dropped). A quoted field may hold the delimiter, as
+    spreadsheets write decimal commas in comma-separated files: "0,002","1534,2"."""
+    if delimiter and '"' in line:
+        fields = next(csv.reader([line], delimiter=delimiter, skipinitialspace=True))
+    else:
+        fields = line.split(delimiter) if delimiter else line.split()
     return [f.strip().strip('"') for f in fields]
 
 
@@ -136,8 +141,7 @@ def _decimal(rows: list[list[str]], delimiter: str | None, given: str | None) ->
         if given not in (".", ","):
             raise ValueError(f"decimal mark {given!r}: allowed '.' or ','")
         return given
-    if delimiter == ",":
-        return "."
+    # a comma inside a comma-separated field can only be there quoted: then it is the decimal mark
     return "," if any(DECIMAL_COMMA.match(f) for r in rows for f in r) else "."
 
 
@@ -178,7 +182,7 @@ def sniff(path: object, lines: list[tuple[int, str]], *, delimiter: str | None =
         dec = _decimal(rows, delim, decimal)
     except ValueError as exc:
         raise MeasuredDataError(path, str(exc)) from exc
-    if dec == "," and delim == ",":
+    if dec == "," and delim == "," and not any('"' in t for t in texts):
         raise MeasuredDataError(path, "decimal comma with comma-delimited fields: give --delimiter ';' or tab")
     header = None
     if isinstance(time_column, str):
