@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from targets import state  # benchmarks/targets.py: the script's folder is on sys.path
 
 ROOT = Path(__file__).resolve().parents[1]
 BASELINE_COMMIT = "035eb5a"  # the last commit before issue 11's core changes (dense inverse columns)
@@ -128,17 +129,18 @@ def pass_blocks(n_cars: int, block: int = 200) -> list[float]:
 def whole_pass_50_cars() -> float:
     """The 50-car target over a whole pass (BLAS on one thread, fresh process); returns the mean s per step.
 
-    A step's cost follows how many updates the contact Newton makes (1 or 2; about 45 us each here): counted with
-    an instrumented copy of run_steps over the whole pass, 2.00 per step over the first 600 steps, 1.04-1.3 over
-    steps 800-2000, 1.72 over the pass (71 % of its 200-step blocks at 1.5 or more). So the table's first 200
-    steps (2.00) are a slightly dear sample of the pass, and the blocks from 800 to 2000 a cheap one; a second
-    stepper in the same process repeats the pattern (no cold-process cost)."""
+    A block's cost follows how many updates the contact Newton makes (1 or 2): 2.00 per step over the first 600
+    steps, 1.04-1.3 over steps 800-2000, 1.72 over the pass (counted with an instrumented copy of run_steps).
+    Blocks of 2.00 took about 20 us per step more than blocks of 1.06 when every update factorised the Newton
+    matrix; the second update now reuses the first one's factor (core.solve_contact). The first ~800 steps
+    also carry some 60 subnormal structure DOFs (the response's far tail): about 30 us per step more again."""
     blocks = run_in(ROOT, "b.pass_blocks(50)")
     mean = statistics.fmean(blocks)
     print(f"  50 cars, the whole pass ({len(blocks)} blocks of 200 steps, stepping thread): mean "
           f"{1e3 * mean:.3f} ms per step (target <= 0.2); blocks: median {1e3 * statistics.median(blocks):.3f}, "
           f"first 4 {', '.join(f'{1e3 * x:.3f}' for x in blocks[:4])}, 5th to 10th "
-          f"{', '.join(f'{1e3 * x:.3f}' for x in blocks[4:10])}")
+          f"{', '.join(f'{1e3 * x:.3f}' for x in blocks[4:10])}; load average {os.getloadavg()[0]:.1f}")
+    state("50 cars: whole pass <= 0.2 ms per step", f"{1e3 * mean:.3f} ms per step", mean <= 0.2e-3)
     return mean
 
 

@@ -23,7 +23,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from targets import state  # benchmarks/targets.py: the script's folder is on sys.path
+
 REPEATS = 3
+TARGET = 1.8  # 2 workers against 1, wall time of the same command (issue 11)
 BENCH_DIR = Path(__file__).resolve().parent
 TIMES_VAR = "TRAINBRIDGE_BENCH_CASE_TIMES"  # folder where timed_metrics notes each case's start and end
 # what a user runs: the paper case over the CLI's default speeds, and a longer train over fewer speeds
@@ -93,6 +96,7 @@ def report(label: str, runs: list[dict[str, float]]) -> float:
 
 
 def scaling(label: str, args: list[str]) -> None:
+    """Interleaved pairs of the command with 1 and 2 workers; states the 1.8x target for this sweep."""
     runs: dict[int, list[dict[str, float]]] = {1: [], 2: []}
     for _ in range(REPEATS):  # interleaved
         for workers in runs:
@@ -103,7 +107,11 @@ def scaling(label: str, args: list[str]) -> None:
     ratios = [a["wall"] / b["wall"] for a, b in zip(runs[1], runs[2], strict=True)]
     same = len({r["rows"] for r in runs[1] + runs[2]}) == 1
     print(f"  2 workers / 1 worker (wall of the command): {one / two:.2f}x (pairs {min(ratios):.2f}-"
-          f"{max(ratios):.2f}; target >= 1.8x); identical sweep.csv in every run: {same}")
+          f"{max(ratios):.2f}; target >= {TARGET}x); identical sweep.csv in every run: {same}")
+    loads = [r["load"] for r in runs[1] + runs[2]]
+    measured = f"{one / two:.2f}x (pairs {min(ratios):.2f}-{max(ratios):.2f}, load averages {min(loads):.1f}-" \
+               f"{max(loads):.1f})" + ("" if same else "; sweep.csv differs between runs")
+    state(f"sweep: 2 workers >= {TARGET}x one, {label.split(',')[0]}", measured, one / two >= TARGET and same)
 
 
 def started_worker(_: object) -> int:
