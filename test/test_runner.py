@@ -93,21 +93,6 @@ def test_any_concurrent_futures_executor_fits(tmp_path):
     assert [r["y"] for r in outcome.rows] == [25.0, 36.0, 49.0] and state(tmp_path)["status"] == COMPLETE
 
 
-def test_closing_work_runs_once_while_the_last_case_runs_or_after_it_inline(tmp_path):
-    """while_last_run: on the idle slot of a 2-slot pool before the last case ends; inline, after the last case;
-    on a resume with nothing left, once."""
-    calls = []
-    note = lambda: calls.append(len((tmp_path / "a" / "cases.csv").read_text().splitlines()) - 1)  # noqa: E731
-    with ThreadPoolExecutor(2) as executor, ExecutorPool(executor, 2) as pool:
-        outcome = run_cases(toy_cases([10, 11, 12]), square, open_store(tmp_path / "a"), pool, while_last_run=note)
-    assert calls == [2] and outcome.complete  # 10 and 11 stored, 12 running alone on one slot
-    calls.clear()
-    note = lambda: calls.append(len((tmp_path / "b" / "cases.csv").read_text().splitlines()) - 1)  # noqa: E731
-    run_cases(toy_cases([1, 5]), square, open_store(tmp_path / "b"), InlinePool(), while_last_run=note)
-    run_cases(toy_cases([1, 5]), square, open_store(tmp_path / "b", resume=True), InlinePool(), while_last_run=note)
-    assert calls == [2, 2]
-
-
 UNGUARDED_SWEEP = """from trainbridge_ros import api
 rows = api.sweep(api.load("single_span"), [300.0, 310.0], workers=2)
 """

@@ -59,7 +59,7 @@ def sigterm_as_interrupt() -> Iterator[None]:
 
 
 def run_cases(cases: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool,
-              progress: Progress | None = None, while_last_run: Callable[[], object] | None = None) -> Outcome:
+              progress: Progress | None = None) -> Outcome:
     """Run every case not yet stored with a result; each row goes to the store as it finishes.
 
     A case whose worker raises, returns a NaN or infinite number, or lacks a result column is stored as
@@ -75,9 +75,6 @@ def run_cases(cases: Sequence[Case], worker: Worker, store: CaseStore, pool: Poo
         pool: from `open_pool`, or any `Pool`.
         progress: called with (finished, to run) after each case of this session, and in between with the
             running cases' fractions added when the worker takes a `progress` argument (case_progress.py).
-        while_last_run: called once in this process, as soon as every case has been submitted and a slot is
-            free (a worker idle while the last cases run), at the latest after the last case: the part of a
-            tool's closing work that needs no result (imports, set-up) then runs on the idle core.
     """
     by_id = {c.id: c for c in cases}
     if len(by_id) != len(cases):
@@ -88,7 +85,7 @@ def run_cases(cases: Sequence[Case], worker: Worker, store: CaseStore, pool: Poo
     store.mark(RUNNING, **counts, **_tally(store, by_id))
     try:
         with sigterm_as_interrupt():
-            _drive(todo, worker, store, pool, progress, while_last_run)
+            _drive(todo, worker, store, pool, progress)
     except BaseException:
         pool.stop()
         store.mark(INCOMPLETE, **counts, **_tally(store, by_id))
@@ -105,11 +102,9 @@ def _tally(store: CaseStore, by_id: Mapping[str, Case]) -> dict[str, int]:
     return {"ok": status.count(STATUS_OK), "failed": status.count(STATUS_FAILED), "missing": status.count(None)}
 
 
-def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, progress: Progress | None,
-           while_last_run: Callable[[], object] | None) -> None:
+def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, progress: Progress | None) -> None:
     """Keep at most pool.slots cases in flight; suspects of a dead worker run alone."""
     queue, suspects = deque(todo), deque()
-    tail = while_last_run  # called once: when a slot idles with nothing left to submit, or after the last case
     in_flight: dict[Future, tuple[Case, bool, float]] = {}
     finished = 0
     # fractions only for a progress line that takes them (api callers' callbacks get whole counts)
@@ -180,9 +175,6 @@ def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, p
     try:
         while queue or suspects or in_flight:
             broken = not fill()
-            if tail is not None and not (broken or queue or suspects) and len(in_flight) < pool.slots:
-                tail()
-                tail = None
             if not broken:
                 ready, _ = wait(list(in_flight), timeout=POLL_S if folder else None, return_when=FIRST_COMPLETED)
                 if not ready and folder is not None:
@@ -192,8 +184,6 @@ def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, p
                 for fut in wait(list(in_flight)).done:  # the rest of a broken pool fails at once
                     settle(fut)
                 pool.recover()
-        if tail is not None:  # one slot, or nothing to run
-            tail()
     finally:
         if folder is not None:
             folder.close()

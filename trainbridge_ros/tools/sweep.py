@@ -16,6 +16,7 @@ import argparse
 import importlib
 import json
 import sys
+import threading
 import warnings
 from pathlib import Path
 from types import ModuleType
@@ -57,9 +58,7 @@ HISTORY_DIR = "time_history"  # the streamed time history of one speed (solver.h
 
 
 def plots() -> ModuleType:
-    """tools/plots.py, imported when first needed: matplotlib's import (0.3-0.6 s) then runs while a local
-    pool's last cases run, on the core of the worker that has finished (run_cases' while_last_run), instead
-    of before the first case."""
+    """tools/plots.py, imported when first needed (matplotlib's import takes 0.3-0.6 s; see run_many)."""
     return importlib.import_module(f"{__package__}.plots")
 
 
@@ -130,9 +129,11 @@ def run_many(base: api.Scenario, cases: list[Case], store: CaseStore,
     with open_pool(args.workers, args.scheduler, len(cases), warm_up=warm_solver_cache) as pool:
         store.open(["speed_kmh"], METRIC_COLUMNS, fingerprint, resume=args.resume)  # once the pool is there
         remove_outputs(store.folder, store=False)
+        # the plots' imports beside the first submissions, which wait for a local pool's fork server to import
+        # and warm up (about 1 s): on the core this process would spend waiting, not before the first case
+        threading.Thread(target=plots, name="import plots", daemon=True).start()
         try:
-            outcome = run_cases(cases, scenario_metrics, store, pool, progress=Progress("sweep", len(cases)),
-                                while_last_run=plots)
+            outcome = run_cases(cases, scenario_metrics, store, pool, progress=Progress("sweep", len(cases)))
         except KeyboardInterrupt:
             n_ok = len(store.done_ids() & {c.id for c in cases})
             print(f"sweep: interrupted: {n_ok} of {len(cases)} speeds stored in {store.csv_path} (marked "
