@@ -57,7 +57,8 @@ def child(argv: list[str]) -> int:
     from trainbridge_ros.tools import sweep
 
     sweep.scenario_metrics = timed_metrics  # by module name (bench_sweep), so the workers can import it
-    return cli.main(["sweep", *argv])  # finds the fork server running
+    sys.argv = ["trainbridge", "sweep", *argv]
+    return cli.main()  # as the console script calls it (finds the fork server running)
 
 
 def one_run(args: list[str], workers: int) -> dict[str, float]:

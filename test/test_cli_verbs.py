@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -65,3 +66,16 @@ def test_sigterm_during_a_verb_is_an_interrupt_and_leaves_nothing(tmp_path, monk
     assert "interrupted" in capsys.readouterr().err
     assert not out.exists() and not list((tmp_path / "o").glob(".import-*"))
     assert signal.getsignal(signal.SIGTERM) is before  # the handler is the verb's only
+
+
+def test_the_console_script_freezes_the_gc_as_its_process_ends(monkeypatch, capsys):
+    """main() with no argv is the process's own command: the GC is frozen after the verb, so the teardown skips
+    collecting the core's objects (0.5-0.9 s of a sweep's wall time); main(argv) from a caller leaves it alone."""
+    monkeypatch.setattr(sys, "argv", ["trainbridge", "--help"])
+    gc.unfreeze()
+    try:
+        assert cli.main(["--help"]) == 0 and gc.get_freeze_count() == 0
+        assert cli.main() == 0 and gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
+    assert "verbs:" in capsys.readouterr().out

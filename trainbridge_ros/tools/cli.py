@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import gc
 import importlib
 import os
 import signal
@@ -67,7 +68,14 @@ def start_pool_server(verb: str, args: list[str]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else list(argv)
+    """Run a verb; argv None: this process's own command line (the console script), which then ends at once."""
+    if argv is None:
+        code = main(sys.argv[1:])
+        # the interpreter's teardown then skips collecting the compiled core's and matplotlib's objects: 0.5-0.9 s
+        # of a sweep's wall time after its last output, 0.06-0.15 s frozen (a process with the package imported)
+        gc.freeze()
+        return code
+    args = list(argv)
     if not args or args[0] in ("-h", "--help"):
         print(usage(), file=sys.stdout if args else sys.stderr)
         return ExitCode.OK if args else ExitCode.BAD_INPUT
