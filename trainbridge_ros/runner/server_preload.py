@@ -3,8 +3,13 @@ the package's modules come with the import, and the warm-up the parent named in 
 
 A warm-up that fails is not fatal here: the server must start, and each case then meets the same error and
 records it (a worker loads or compiles the kernels at its first case, as a spawned one did).
+
+Then the collector is frozen: what the server holds now lives as long as it does, so neither the server's exit
+(when the parent has gone: its interpreter teardown took 0.6 s, and a caller reading the parent's output waits
+for it, as the server shares that stream) nor the workers' collections traverse it.
 """
 
+import gc
 import importlib
 import os
 
@@ -17,3 +22,4 @@ if _name:
         getattr(importlib.import_module(_module), _function)()
     except Exception:  # noqa: BLE001, S110 - see the module docstring
         pass
+gc.freeze()
