@@ -33,9 +33,11 @@ How a tool uses it::
   BLAS thread per worker, dying with the parent and ignoring Ctrl-C (the parent stops it); one worker runs
   inline, BLAS held to one thread too. `warm_up` runs once, in the fork server, while the parent goes on:
   the workers are forked with the package imported and the compiled core loaded (a cold numba cache is
-  compiled once). `open_pool(scheduler=ADDRESS)` uses a Dask cluster through `distributed.Client(ADDRESS)`
-  (SchedulerUnreachableError, an OSError, when it cannot connect); there `warm_up` runs in the parent and
-  on every worker. Any `concurrent.futures.Executor` fits through `ExecutorPool(executor, slots)`.
+  compiled once). The fork server runs the main script again: a script must open a local pool under its
+  `if __name__ == "__main__":` guard (UnguardedMainError otherwise). `open_pool(scheduler=ADDRESS)` uses a
+  Dask cluster through `distributed.Client(ADDRESS)` (SchedulerUnreachableError, an OSError, when it cannot
+  connect); there `warm_up` runs in the parent and on every worker. Any `concurrent.futures.Executor` fits
+  through `ExecutorPool(executor, slots)`.
 - **Ctrl-C / SIGTERM** inside `run_cases`: every local worker is ended, the store is marked
   `incomplete`, and KeyboardInterrupt (`Terminated` for SIGTERM) propagates: exit 130.
 """
