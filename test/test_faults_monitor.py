@@ -69,5 +69,5 @@ def test_deflection_peak_round_trip():
     peak = deflection_peak_of(deflection_peak_msg(names, DeflectionPeak(8_000_000, np.array([1e-3, 2e-3]))),
                               "bridge/deflection_peak", 2)
     assert peak.ns == 8_000_000 and list(peak.position) == [1e-3, 2e-3]
-    with pytest.raises(ProtocolError, match="bridge/deflection_peak.*3 deck nodes"):
+    with pytest.raises(ProtocolError, match="bridge/deflection_peak.*3 deck deflection points"):
         deflection_peak_of(deflection_peak_msg(names, peak), "bridge/deflection_peak", 3)

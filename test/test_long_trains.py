@@ -85,4 +85,5 @@ def test_metrics_are_taken_on_every_step_whatever_is_recorded():
     assert thin.metrics == full.metrics
     # the decimated history alone misses the peaks that the every-step metrics hold
     assert thin.wheel_loads.max() <= full.metrics["max_wheel_load_n"]
-    assert full.metrics["max_deflection_m"] == full.deck_deflection.max()
+    # the deflection peak is read at the deck's points, nodes among them (deck_points.py): at least the nodes' peak
+    assert full.metrics["max_deflection_m"] >= full.deck_deflection.max()

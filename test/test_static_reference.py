@@ -12,29 +12,35 @@ import scipy.sparse.linalg as spla
 
 from trainbridge_ros import api
 from trainbridge_ros.model import static
+from trainbridge_ros.model.deck_points import deck_points
 from trainbridge_ros.model.static import load_vectors, static_reference
 from trainbridge_ros.model.system import build_system
 
 
-def direct_deck_deflection(system, step: float) -> np.ndarray:
-    """(n_deck, n_positions) deck deflection with the train at every lead position."""
+def direct_deck_deflection(system, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """(n_deck, n_positions) deck deflection with the train at every lead position, and (n_points, n_positions)
+    at every deflection point of the deck (nodes and between them, deck_points.py)."""
     st, veh = system.structure, system.vehicle
     x_lead = np.arange(st.bridge_start, st.bridge_end + veh.length + step, step)
     U = spla.splu(sp.csc_matrix(st.K)).solve(load_vectors(system, x_lead[:, None] + veh.wheel_offsets,
                                                           veh.static_loads))
+    U = np.vstack([U, np.zeros((1, U.shape[1]))])  # last row: constrained DOFs
     dofs = st.deck_w_dofs
-    return np.where(dofs[:, None] >= 0, U[np.clip(dofs, 0, None)], 0.0)
+    points = deck_points(st)
+    gd = points.global_dofs(st.node_dofs[st.deck_nodes])
+    at_points = np.einsum("pj,pjn->pn", points.shape, U[np.where(gd >= 0, gd, -1)])
+    return U[np.where(dofs >= 0, dofs, -1)], at_points
 
 
 def assert_matches_direct(system, step: float) -> None:
     ref = static_reference(system, step)
-    W = direct_deck_deflection(system, step)
+    W, at_points = direct_deck_deflection(system, step)
     assert np.max(np.abs(ref["envelope"] - W.max(axis=1))) <= 1e-12 * W.max()
-    assert ref["max"] == pytest.approx(W.max(), rel=1e-12)
-    # the deck node of the worst deflection: one where the direct solve attains it (the paper train's two bogies
-    # make near-ties, within round-off, between train positions metres apart, so no position is reported)
-    assert W[ref["node"]].max() == pytest.approx(W.max(), rel=1e-12)
-    assert ref["x"] == system.structure.deck_x[ref["node"]]
+    # the worst value over the deck's points, read between nodes only near the peak node: the worst of all points
+    assert ref["max"] == pytest.approx(at_points.max(), rel=1e-12) and ref["max"] >= W.max() * (1 - 1e-12)
+    points = deck_points(system.structure)
+    at = np.flatnonzero(np.isclose(points.x, ref["x"], rtol=0, atol=1e-12))
+    assert at.size == 1 and at_points[at[0]].max() == pytest.approx(at_points.max(), rel=1e-12)
 
 
 def test_paper_case_at_the_metrics_step_equals_direct_solve():

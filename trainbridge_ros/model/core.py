@@ -91,6 +91,8 @@ class StructureOperators(NamedTuple):
     window: int
     deck_w_dofs: np.ndarray  # (n_deck,) recorded deflection DOFs
     deck_dofs: np.ndarray  # (n_deck, 2) (w, theta) DOFs published by the bridge partition
+    deck_point_dofs: np.ndarray  # (n_points, 4) (w_a, theta_a, w_b, theta_b) DOFs of each deflection point, -1 fixed
+    deck_point_shape: np.ndarray  # (n_points, 4) their Hermite values (deck_points.py)
 
 
 class VehicleOperators(NamedTuple):
@@ -197,7 +199,7 @@ class Record(NamedTuple):
 class Extremes(NamedTuple):
     """Running extremes over every step, so the metrics need no stored (or only a decimated) history."""
 
-    deck_max: np.ndarray  # (n_deck,) largest deflection of each deck node [m]
+    deck_max: np.ndarray  # (n_points,) largest deflection at each deck deflection point [m] (deck_points.py)
     deck_acc_max: np.ndarray  # (n_deck,) largest |acceleration| of each deck node [m/s^2]
     body_acc_max: np.ndarray  # (n_bodies,) largest |acceleration| of each car body [m/s^2]
     wheel_hi: np.ndarray  # (n_w,) largest load while the wheel is within the window [N], -inf if never
@@ -750,13 +752,18 @@ def update_extremes(ex: Extremes, t: float, so: StructureOperators, vo: VehicleO
     """Fold this step into the running extremes (x_i = x0_i + speed t, as System.wheel_x computes it)."""
     deck_max, deck_acc_max, body_acc_max = ex.deck_max, ex.deck_acc_max, ex.body_acc_max
     deck_w_dofs, body_dofs, u, a, zdd = so.deck_w_dofs, vo.body_dofs, ss.u, ss.a, vs.zdd
+    point_dofs, point_shape = so.deck_point_dofs, so.deck_point_shape
+    for k in range(point_dofs.shape[0]):
+        w = 0.0
+        for j in range(4):
+            g = point_dofs[k, j]
+            if g >= 0:
+                w += point_shape[k, j] * u[g]
+        deck_max[k] = max(deck_max[k], w)
     for k in range(deck_w_dofs.size):
         g = deck_w_dofs[k]
         if g >= 0:
-            deck_max[k] = max(deck_max[k], u[g])
             deck_acc_max[k] = max(deck_acc_max[k], abs(a[g]))
-        else:
-            deck_max[k] = max(deck_max[k], 0.0)
     for k in range(body_dofs.size):
         body_acc_max[k] = max(body_acc_max[k], abs(zdd[body_dofs[k]]))
     deck_rot_max, deck_dofs = ex.deck_rot_max, so.deck_dofs

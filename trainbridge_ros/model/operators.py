@@ -13,6 +13,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from . import core
+from .deck_points import deck_points
 from .integrator import Scheme, band_storage
 from .structure import Structure
 from .system import System
@@ -137,6 +138,8 @@ class StructureOps:
         distinct_rows, row_of = np.unique(window_cols, axis=0, return_inverse=True)
         check_element_spread(self.run_dofs)
         pad = core.INVERSE_PAD
+        deck_dofs = st.node_dofs[st.deck_nodes].astype(np.int64)
+        self.deck_points = deck_points(st)
         self.operators = core.StructureOperators(
             factor=self.cb, factor_width=row_widths(self.cb) if self.cb is not self.upper else np.zeros(0, np.int64),
             dinv=self.dinv, mass_damping=shared_row_spans(st.M, st.C), stiffness=csr_parts(st.K),
@@ -144,7 +147,8 @@ class StructureOps:
             interior_flexibility=np.ascontiguousarray(st.run_interior_flexibility, dtype=float),
             inverse_window=window_cols, inverse_rows=np.pad(distinct_rows, ((0, 0), (pad, pad))),
             inverse_row=row_of.reshape(-1).astype(np.int64), window=self.window,
-            deck_w_dofs=st.deck_w_dofs.astype(np.int64), deck_dofs=st.node_dofs[st.deck_nodes].astype(np.int64))
+            deck_w_dofs=st.deck_w_dofs.astype(np.int64), deck_dofs=deck_dofs,
+            deck_point_dofs=self.deck_points.global_dofs(deck_dofs), deck_point_shape=self.deck_points.shape)
 
     def coupling_distance(self) -> float:
         """Largest wheel spacing [m] at which two wheels' elements can share a window entry."""

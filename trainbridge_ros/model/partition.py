@@ -193,11 +193,9 @@ class BridgeStep:
     deck: np.ndarray  # (k, n_deck, 3): deflection [m, down +], slope [rad], vertical velocity [m/s]
     deck_acceleration: np.ndarray  # (k, n_deck): vertical acceleration [m/s^2, down +], the integrator's own
     wheel_loads: np.ndarray  # (k, n_wheels): contact force of every wheel [N]
-
-    def peak_deflection(self) -> np.ndarray:
-        """(n_deck,) largest deflection of each deck node over the k sub-steps [m, down +]: maxima taken
-        over every integration step, as the monolithic solver takes them."""
-        return self.deck[:, :, 0].max(axis=0)
+    # (n_points,) largest deflection at each deck deflection point (deck_points.py) over the k sub-steps
+    # [m, down +]: maxima taken over every integration step, as the monolithic solver takes them
+    peak_deflection: np.ndarray
 
 
 class BridgePartition:
@@ -235,7 +233,8 @@ class BridgePartition:
         if status < 0:
             raise contact_failure(-status, system.dt)
         self.step += n
-        return BridgeStep(deck, acc, out_p)
+        peak = self.ops.deck_points.values(deck[:, :, 0], deck[:, :, 1]).max(axis=0)
+        return BridgeStep(deck, acc, out_p, peak)
 
     def warm_up(self) -> None:
         """Load the compiled kernel now rather than inside the first coupling step, on throw-away state."""

@@ -7,6 +7,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from . import core
+from .deck_points import deck_points
 from .errors import SolverError
 from .history import allocate, open_history
 from .metrics import impact_factor, load_factors, rissb_verdict
@@ -40,8 +41,9 @@ class CoupledStepper:
         st, nw = system.structure, system.vehicle.n_wheels
         margin = system.scenario["metrics.wheel_window_margin_m"]
         n_deck, n_bodies = len(st.deck_nodes), len(system.vehicle.body_dofs)
+        n_points = len(self.structure_ops.deck_points.x)
         self.extremes = core.Extremes(
-            deck_max=np.full(n_deck, -np.inf), deck_acc_max=np.zeros(n_deck), body_acc_max=np.zeros(n_bodies),
+            deck_max=np.full(n_points, -np.inf), deck_acc_max=np.zeros(n_deck), body_acc_max=np.zeros(n_bodies),
             wheel_hi=np.full(nw, -np.inf), wheel_lo=np.full(nw, np.inf),
             window=np.array([st.bridge_start - margin, st.bridge_end + margin]), deck_rot_max=np.zeros(n_deck))
         s = self.state
@@ -99,12 +101,12 @@ def finish(system: System, rows: Mapping[str, np.ndarray], ex: core.Extremes) ->
     """A RunResult of the kept rows (RunResult field -> array) with the metrics of every step (ex)."""
     sc, st, veh = system.scenario, system.structure, system.vehicle
     ref = static_reference(system, sc["metrics.static_position_step_m"])
-    node = int(np.argmax(ex.deck_max))
-    peak = float(ex.deck_max[node])
+    point = int(np.argmax(ex.deck_max))
+    peak = float(ex.deck_max[point])
     m: dict[str, float | str] = {
         "speed_kmh": sc["train.speed_kmh"],
         "max_deflection_m": peak,
-        "max_deflection_x_m": float(st.deck_x[node]),
+        "max_deflection_x_m": float(deck_points(st).x[point]),
         "static_deflection_m": ref["max"],
         "static_deflection_x_m": ref["x"],
         "impact_factor": impact_factor(peak, ref["max"]),

@@ -7,6 +7,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .beam import hermite
+from .deck_points import deck_points
 from .system import System
 
 
@@ -103,12 +104,43 @@ def shared_grids(offsets: np.ndarray, step: float, tol: float) -> list[tuple[flo
     return classes
 
 
+NEAR_PEAK = 0.05  # elements next to a node within this fraction of the peak node's value are read between nodes
+
+
 def static_reference(system: System, step: float) -> dict[str, np.ndarray | float]:
     """Deck deflection with the train standing at every position along its path (static wheel loads).
 
-    Returns the envelope per deck node and the worst value, where it occurs and the train position.
-    By reciprocity the deflection of deck node k under the train is sum_w P_w I_k(x_w), with the
-    influence line I_k(x) = N(x) K^-1 e_k: one solve per deck node, then every wheel only over the
+    Returns the envelope per deck node, and the worst value over the deck's deflection points and where
+    it is (deck_points.py: the maximum over x of Eq. 10 may lie between nodes). The points between nodes
+    are read only in the elements next to a node within NEAR_PEAK of the peak node: the field between two
+    nodes exceeds the larger of them by far less (0.8 % in the worst dynamic case measured).
+    """
+    st = system.structure
+    dofs = st.deck_w_dofs
+    E = np.zeros((st.n_dof, len(dofs)))
+    E[dofs[dofs >= 0], np.flatnonzero(dofs >= 0)] = 1.0
+    envelope = deflection_envelopes(system, E, step)
+    points = deck_points(st)
+    near = np.flatnonzero(envelope >= (1.0 - NEAR_PEAK) * envelope.max())
+    elements = np.union1d(near[near > 0] - 1, near[near < len(envelope) - 1])  # element k joins nodes k, k + 1
+    between = np.flatnonzero(np.isin(points.nodes[:, 0], elements) & (points.nodes[:, 0] != points.nodes[:, 1]))
+    candidates = np.concatenate([points.node_point, between])
+    values = envelope
+    if len(between):
+        E = np.zeros((st.n_dof + 1, len(between)))
+        gd = points.global_dofs(st.node_dofs[st.deck_nodes])[between]
+        np.add.at(E, (np.where(gd >= 0, gd, st.n_dof), np.arange(len(between))[:, None]), points.shape[between])
+        values = np.concatenate([envelope, deflection_envelopes(system, E[:-1], step)])
+    best = int(np.argmax(values))
+    return {"envelope": envelope, "max": float(values[best]), "x": float(points.x[candidates[best]])}
+
+
+def deflection_envelopes(system: System, E: np.ndarray, step: float) -> np.ndarray:
+    """Largest static deflection of each column of E (n_dof, n_cols: a unit load's nodal vector at a deck point)
+    with the train standing at every position along its path, step apart.
+
+    By reciprocity the deflection at the point of column c under the train is sum_w P_w I_c(x_w), with the
+    influence line I_c(x) = N(x) K^-1 e_c: one solve per column, then every wheel only over the
     positions where it stands within the influence lines' reach (they decay away from the bridge), so
     the cost grows with the train, not with the train squared. Wheels a whole number of steps apart stand
     on the same points: the influence lines are evaluated once on each class's grid (shared_grids) and each
@@ -117,10 +149,8 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
     """
     st, veh = system.structure, system.vehicle
     x_lead = np.arange(st.bridge_start, st.bridge_end + veh.length + step, step)
-    dofs = st.deck_w_dofs
-    E = np.zeros((st.n_dof, len(dofs)))
-    E[dofs[dofs >= 0], np.flatnonzero(dofs >= 0)] = 1.0
-    Z = np.vstack([spla.splu(sp.csc_matrix(st.K)).solve(E), np.zeros((1, len(dofs)))])  # last row: constrained
+    n_cols = E.shape[1]
+    Z = np.vstack([spla.splu(sp.csc_matrix(st.K)).solve(E), np.zeros((1, n_cols))])  # last row: constrained
     run_w = st.run_dofs[:, 0]
     reach = np.abs(Z[np.where(run_w >= 0, run_w, -1)]).max(axis=1)
     inside = np.flatnonzero(reach > INFLUENCE_TOL * reach.max())
@@ -130,9 +160,9 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
     # each wheel's positions inside the reach: a contiguous run
     first = np.searchsorted(x_lead, x_lo - veh.wheel_offsets, side="left")
     counts = np.maximum(np.searchsorted(x_lead, x_hi - veh.wheel_offsets, side="right") - first, 0)
-    W = np.zeros((len(x_lead), len(dofs)))  # (n_positions, n_deck)
+    W = np.zeros((len(x_lead), n_cols))  # (n_positions, n_cols)
     tol = SAME_POINT_ULPS * np.spacing(max(np.abs(run_x).max(), np.abs(veh.wheel_offsets).max(initial=0.0)))
-    points_per_chunk = max(1, WORK_ENTRIES // max(len(dofs), 1))
+    points_per_chunk = max(1, WORK_ENTRIES // max(n_cols, 1))
     for offset, wheels, shifts in shared_grids(veh.wheel_offsets, step, tol):
         runs = [(w, k) for w, k in zip(wheels, shifts, strict=True) if counts[w] > 0]
         if not runs:
@@ -146,6 +176,4 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
                 a, b = max(first[w] + k, start), min(first[w] + k + counts[w], stop)
                 if a < b:
                     W[a - k:b - k] += lines[a - start:b - start] * veh.static_loads[w]
-    W = W.T  # (n_deck, n_positions)
-    node, pos = np.unravel_index(np.argmax(W), W.shape)
-    return {"envelope": W.max(axis=1), "max": float(W[node, pos]), "node": int(node), "x": float(st.deck_x[node])}
+    return W.max(axis=0)

@@ -7,6 +7,7 @@ import numpy as np
 from sensor_msgs.msg import JointState, PointCloud2
 
 from ..bagfiles.cdr import serialize
+from ..model.deck_points import deck_points
 from ..model.partition import BridgePartition
 from . import topics
 from .messages import (
@@ -19,6 +20,7 @@ from .messages import (
     coupling_msg,
     coupling_of,
     deck_acceleration_msg,
+    deck_point_names,
     deflection_msg,
     deflection_peak_msg,
     msgtype,
@@ -39,6 +41,7 @@ class BridgeNode(Participant):
         self.part.warm_up()
         st = self.system.structure
         self.deck_names = [f"deck_{i:02d}_x{x - st.bridge_start:.3f}" for i, x in enumerate(st.deck_x)]
+        self.point_names = deck_point_names(deck_points(st).x - st.bridge_start)
         self.n_wheels = self.system.vehicle.n_wheels
         self.dt_ns = round(self.system.dt * 1e9)
         self.contact_pub = self.create_publisher(JointState, topics.CONTACT, topics.PROTOCOL)
@@ -76,7 +79,7 @@ class BridgeNode(Participant):
                                                          np.hstack([x, out.wheel_loads])))),
                 (self.deflection_pub, deflection_msg(ns, self.deck_names, Deflection(ns, last[:, 0], last[:, 2],
                                                                                      last[:, 1]))),
-                (self.peak_pub, deflection_peak_msg(self.deck_names, DeflectionPeak(ns, out.peak_deflection()))),
+                (self.peak_pub, deflection_peak_msg(self.point_names, DeflectionPeak(ns, out.peak_deflection))),
                 (self.acceleration_pub, deck_acceleration_msg(self.deck_names,
                                                               DeckAcceleration(ns, t, out.deck_acceleration))))
         for publisher, msg in sent:

@@ -104,21 +104,27 @@ def deflection_of(msg: JointState, topic: str, n_nodes: int) -> Deflection:
 
 @dataclass(frozen=True)
 class DeflectionPeak:
-    """The deck's largest deflection per node over one coupling step's sub-steps [m, down +], at its end."""
+    """The deck's largest deflection at each deflection point (model/deck_points.py) over one coupling step's
+    sub-steps [m, down +], at its end."""
 
     ns: int
     position: np.ndarray
+
+
+def deck_point_names(x: np.ndarray) -> list[str]:
+    """Names of the deck's deflection points at x [m from the first span start]."""
+    return [f"deck_p{j:03d}_x{xj:.3f}" for j, xj in enumerate(x)]
 
 
 def deflection_peak_msg(names: list[str], p: DeflectionPeak) -> JointState:
     return joint_state(p.ns, names, p.position)
 
 
-def deflection_peak_of(msg: JointState, topic: str, n_nodes: int) -> DeflectionPeak:
+def deflection_peak_of(msg: JointState, topic: str, n_points: int) -> DeflectionPeak:
     position = np.asarray(msg.position, dtype=float)
-    if len(position) != n_nodes or len(msg.name) != n_nodes:
+    if len(position) != n_points or len(msg.name) != n_points:
         raise ProtocolError(f"{topic}: a deflection peak with {len(msg.name)} names and {len(position)} values; "
-                            f"this scenario has {n_nodes} deck nodes")
+                            f"this scenario has {n_points} deck deflection points")
     return DeflectionPeak(ns_of(msg.header.stamp), position)
 
 

@@ -17,6 +17,7 @@ from std_msgs.msg import String
 
 from ..bagfiles.cdr import serialize
 from ..model.deck_acceleration import TRACK_FORM_KEY, DeckAccelerationCheck
+from ..model.deck_points import deck_points
 from ..model.metrics import RunningMetrics
 from ..model.static import static_reference
 from . import topics
@@ -89,6 +90,7 @@ class MonitorNode(Participant):
             recorded[topics.INTERFACE] = JointState
         self.n_wheels = system.vehicle.n_wheels
         self.n_deck = len(st.deck_x)
+        self.n_points = len(deck_points(st).x)
         self.deck_acceleration = DeckAccelerationCheck.of_scenario(sc)
         self.every = sc["monitor.publish_every"]
         self.lag_ns = RELEASE_LAG_STEPS * sc["coupling.substeps"] * round(system.dt * 1e9)
@@ -170,7 +172,7 @@ class MonitorNode(Participant):
             self._stop_if_bag_failed()
             self._arrived(contact.ns, topic)
         elif topic == topics.DEFLECTION_PEAK:
-            peak = self.decode(deflection_peak_of, msg, topic, self.n_deck)
+            peak = self.decode(deflection_peak_of, msg, topic, self.n_points)
             self.expect_stamp(topic, peak.ns)
             self.bag.add(name, data)
             self.metrics.add_deflection(peak.position)
