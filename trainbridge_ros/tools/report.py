@@ -62,13 +62,14 @@ SENSITIVITY = [
       "bridge.support_damping_ns_per_m": [1e5, 1e5]}),
 ]
 SENSITIVITY_SPEEDS = list(np.arange(250.0, 351.0, 10.0))
-# Mesh and time-step convergence of the wheel-load factors. Below 200 km/h the unloading is not saturated
+# Mesh and time-step convergence of the reported factors. Below 200 km/h the unloading is not saturated
 # at 100 %, so 80 and 150 km/h test it; 290 and 310 km/h test the dynamic factor near resonance.
 CONVERGENCE_SPEEDS = [80.0, 150.0, 290.0, 310.0]
 CONVERGENCE = {"rail": ("track.rail_elements_per_segment", [1, 2, 4, 8]),
                "deck": ("bridge.elements_per_span", [10, 20, 40]),
                "dt": ("solver.time_step_s", [2e-4, 1e-4, 5e-5, 2.5e-5])}
-CONVERGED = 0.02  # the default mesh and step must give both wheel-load factors within 2 % of the finest
+CONVERGED = 0.02  # the default mesh and step must give every reported factor within 2 % of the finest
+CONVERGED_METRICS = ("dynamic_factor", "unloading_rate", "impact_factor", "max_deck_accel_ms2")
 # The vehicle's part in the resonance speed: primary springs this soft decouple bodies and bogies from the
 # wheelsets (static loads unchanged), leaving constant axle loads plus the unsprung wheelset masses.
 DECOUPLED_SUSPENSION = {"car.primary_stiffness_n_per_m": 1.0e3, "car.primary_damping_ns_per_m": 0.0}
@@ -165,7 +166,7 @@ def first_contact_loss(res: api.RunResult, bridge_start: float) -> dict[str, Any
 
 
 def convergence(out: Path, numbers: dict[str, Any], workers: int | None) -> None:
-    """Wheel-load factors against rail mesh, deck mesh and time step, each refined alone from the default."""
+    """Every reported factor against rail mesh, deck mesh and time step, each refined alone from the default."""
     base = api.load("single_span")
     table: dict[str, Any] = {}
     for name, (key, values) in CONVERGENCE.items():
@@ -173,12 +174,11 @@ def convergence(out: Path, numbers: dict[str, Any], workers: int | None) -> None
                             f"convergence, {name}")
         finest = runs[str(values[-1])]
         deviation = {label: max(abs(r[m] - f[m]) / f[m] for r, f in zip(rows, finest, strict=True)
-                                for m in ("dynamic_factor", "unloading_rate"))
+                                for m in CONVERGED_METRICS)
                      for label, rows in runs.items()}
         table[name] = {"key": key, "default": base[key], "values": [str(v) for v in values],
                        "deviation_from_finest": deviation,
-                       "runs": {label: [{k: r[k] for k in ("speed_kmh", "dynamic_factor", "unloading_rate",
-                                                           "impact_factor")} for r in rows]
+                       "runs": {label: [{k: r[k] for k in ("speed_kmh", *CONVERGED_METRICS)} for r in rows]
                                 for label, rows in runs.items()}}
     key, values = CONVERGENCE["rail"]
     table["first_contact_loss_310"] = {str(v): first_contact_loss(api.run(base.with_overrides({key: v})),

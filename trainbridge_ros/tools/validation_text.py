@@ -159,18 +159,19 @@ def render(n: dict[str, Any]) -> str:
 
 
 def at_default(t: dict[str, Any]) -> float:
-    """The worst wheel-load-factor difference from the finest, at the default value of a convergence study."""
+    """The worst difference of a reported factor from the finest, at the default value of a convergence study."""
     return t["deviation_from_finest"][str(t["default"])]
 
 
 def convergence_section(n: dict[str, Any]) -> list[str]:
-    """Mesh and time-step convergence of the wheel-load factors (the default must be within 2 %)."""
+    """Mesh and time-step convergence of every reported factor (the default must be within 2 %)."""
     c = n["convergence"]
-    out = ["## Convergence of the wheel-load factors (mesh and time step)", "",
+    out = ["## Convergence of the reported factors (mesh and time step)", "",
            "Each of rail mesh, deck mesh and time step refined alone from config/single_span.yaml; the dynamic factor "
-           "(DF) and the unloading rate (U) at 80, 150, 290 and 310 km/h (above about 200 km/h the unloading is 100 % "
-           "whatever the mesh, so 80 and 150 km/h test it). 'Worst' is the largest difference from the finest value "
-           "over these speeds and both factors.", "",
+           "(DF), the unloading rate (U), the impact factor (IF, the deck deflection's peak read at the deck's points "
+           "between nodes too) and the peak deck acceleration (a, m/s²) at 80, 150, 290 and 310 km/h (above about "
+           "200 km/h the unloading is 100 % whatever the mesh, so 80 and 150 km/h test it). 'Worst' is the largest "
+           "difference from the finest value over these speeds and the four factors.", "",
            "![convergence](validation/convergence_wheel_load.png)", ""]
     for name, title in (("rail", "rail elements per 1.25 m support bay (`track.rail_elements_per_segment`)"),
                         ("deck", "deck elements per span (`bridge.elements_per_span`)"),
@@ -178,13 +179,15 @@ def convergence_section(n: dict[str, Any]) -> list[str]:
         t = c[name]
         speeds = [r["speed_kmh"] for r in t["runs"][t["values"][0]]]
         out += [f"**{title}**; default {t['default']:g}", "",
-                "| value | " + " | ".join(f"DF {v:g}" for v in speeds) + " | U 80 | U 150 | worst |",
-                "|---|" + "---|" * (len(speeds) + 3)]
+                "| value | " + " | ".join(f"DF {v:g}" for v in speeds) + " | U 80 | U 150 | "
+                + " | ".join(f"IF {v:g}" for v in speeds) + " | a 310 | worst |",
+                "|---|" + "---|" * (2 * len(speeds) + 4)]
         for v in t["values"]:
             rows = t["runs"][v]
             out.append(f"| {float(v):g} | " + " | ".join(f"{r['dynamic_factor']:.4f}" for r in rows) + " | "
-                       + " | ".join(f"{100 * r['unloading_rate']:.2f} %" for r in rows[:2])
-                       + f" | {100 * t['deviation_from_finest'][v]:.2f} % |")
+                       + " | ".join(f"{100 * r['unloading_rate']:.2f} %" for r in rows[:2]) + " | "
+                       + " | ".join(f"{r['impact_factor']:.4f}" for r in rows)
+                       + f" | {rows[-1]['max_deck_accel_ms2']:.1f} | {100 * t['deviation_from_finest'][v]:.2f} % |")
         out.append("")
     loss = c["first_contact_loss_310"]
     rail = c["rail"]
