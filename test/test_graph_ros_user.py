@@ -81,9 +81,10 @@ def test_parameter_services_answer_on_every_node_and_protocol_topics_are_hidden(
 
 
 def test_echo_subscriber_at_real_time_pace_gets_every_message(tmp_path):
-    """A live twin next to its sensors runs at real-time pace. (Unpaced, the one-process graph outruns a
-    Python reader on a loaded machine: echo's keep-last-5 history then drops samples between two takes, with
-    no lost-message event, which counts samples lost in transit; seen once in a suite run at load 2-4.)"""
+    """A live twin next to its sensors runs at real-time pace; a reader with echo's reliability and durability
+    gets every sample from its first on. (Its history is the writer's depth, not echo's 5: a starved reader
+    process drops samples from a depth-5 history with no lost-message event, seen in suite runs at load 3-4,
+    unpaced and paced alike; docs/interfaces.md says so for echo.)"""
     probe = start_fixture("graph_probe.py", "echo", "/twin_e")
     try:
         assert probe.stdout.readline().strip() == "subscribed"

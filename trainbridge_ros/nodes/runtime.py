@@ -20,11 +20,13 @@ from typing import Protocol
 
 import rclpy
 import yaml
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.logging import LoggingSeverity
+from rclpy.qos import ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
@@ -229,9 +231,28 @@ def make_executor() -> EventsExecutor:
     return EventsExecutor()
 
 
+ACKED_WAIT_S = 1.0  # at most this long, in all, for outside readers to acknowledge the last samples
+
+
+def wait_for_readers(nodes: Sequence[object], budget_s: float = ACKED_WAIT_S) -> None:
+    """Before the publishers go: wait (bounded) until every matched reliable reader has acknowledged what was
+    published. A writer destroyed first takes its unacknowledged samples with it, so a `ros2 topic echo` of
+    /bridge/strain missed the last few of a run (seen in a suite run at load 3-5)."""
+    deadline = time.monotonic() + budget_s
+    for node in nodes:
+        for pub in getattr(node, "publishers", ()):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE and pub.get_subscription_count():
+                pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+
+
 def teardown(executor: EventsExecutor | None, nodes: Sequence[Closable]) -> None:
-    """As ros2/examples composed.py: close what the nodes hold, shut the executor down, destroy every node."""
+    """As ros2/examples composed.py: close what the nodes hold, shut the executor down, destroy every node;
+    outside readers get the last samples first (wait_for_readers)."""
     _Stop.deferred = True  # a second Ctrl-C must not cut the bag's close short
+    wait_for_readers(nodes)
     for node in nodes:
         node.close()
     if executor is not None:
