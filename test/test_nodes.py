@@ -127,7 +127,7 @@ def test_bridge_node_answers_the_free_response_with_forces_and_the_deck(ros, sce
         assert np.max(np.abs(c.matrix[:, nw:] - out["p"])) < 1e-9 * system.vehicle.static_loads.max()
         assert np.max(np.abs(m.deflection_of(deflection[0], "t", len(system.structure.deck_x)).position
                              - out["deck"][-1])) < 1e-12
-        assert len(deflection) == 1 and [m.ack_of(a, "t").ns for a in acks] == [4_000_000]
+        assert len(deflection) == 1 and acks == []  # the train's acknowledgement stands for the bridge's
         with pytest.raises(m.ProtocolError, match=r"_coupling/interface: step 1 with 7 sub-steps where this run's "
                                                   r"has 40; publishers on /_coupling/interface"):
             node.on_interface(m.coupling_msg(m.Coupling(RUN, 1, 8_000_000, free[:7])))
@@ -150,8 +150,7 @@ def test_nodes_of_one_process_exchange_a_coupling_step_by_call_and_still_publish
         intra.publish(step_topic, m.step_msg(m.Step(RUN, 0, k, 4_000_000)))
         assert intra.run_pending() and not intra.pending
         # the chain ran in publication order: order -> free response -> forces and deck -> train and gauges
-        assert [(a.role, a.ns) for a in acks] == [(m.Role.BRIDGE, 4_000_000), (m.Role.VEHICLE, 4_000_000),
-                                                  (m.Role.STRAIN_GAUGE, 4_000_000)]
+        assert [(a.role, a.ns) for a in acks] == [(m.Role.VEHICLE, 4_000_000), (m.Role.STRAIN_GAUGE, 4_000_000)]
         # the protocol messages still went out on DDS (transient-local: their history is for late readers); the
         # volatile outputs only go to DDS while a DDS reader is matched, and none is
         assert {name: len(sent) for name, sent in published.items()} == {

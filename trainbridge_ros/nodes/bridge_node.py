@@ -84,7 +84,7 @@ class BridgeNode(Participant):
         if self.intra is None:  # a monitor in another process: one delivery instead of four (README, Performance)
             self.record_pub.publish(record_msg(ns, {topic: serialize(msg, msgtype(type(msg))) for topic, (_, msg) in
                                                     zip(topics.RECORDS[topics.BRIDGE_RECORD], sent, strict=True)}))
-        self.ack(ns)
+        # no acknowledgement of the step: the train's, which follows these contact forces, stands for it
 
 
 def main(args: list[str] | None = None) -> int:

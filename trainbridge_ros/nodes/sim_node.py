@@ -79,6 +79,14 @@ from .vehicle_node import VehicleNode
 
 PARTICIPANTS: dict[Role, type[Participant]] = {Role.BRIDGE: BridgeNode, Role.VEHICLE: VehicleNode,
                                                Role.STRAIN_GAUGE: StrainGaugeNode, Role.MONITOR: MonitorNode}
+# who acknowledges a coupling step: the train's answer follows the bridge's contact forces, so it stands for
+# the bridge too (one delivery less per step); every role acknowledges the end
+STEP_ROLES = frozenset({Role.VEHICLE, Role.STRAIN_GAUGE, Role.MONITOR})
+IMPLIED = {Role.VEHICLE: Role.BRIDGE}  # role -> the role its step acknowledgement implies
+# the train must have finished step N before step N + 1 is ordered; the gauges and the monitor, which feed
+# nothing back, may still be on step N while N + 1 runs (the two cores work on both at once)
+CHAIN_ROLES = frozenset({Role.VEHICLE})
+SINK_ROLES = STEP_ROLES - CHAIN_ROLES
 GRACE_S = 0.3  # spin after the end so the last messages reach the bag
 # the summary's numbers that make the verdict: each must be finite and physically plausible
 VERDICT_NUMBERS = ("impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
@@ -251,15 +259,24 @@ class Graph:
                               "ready handshake")
         sim.check_alone()
 
-    def wait_acks(self, key: tuple[AckKind, int], timeout: float, label: str) -> None:
+    def wait_acks(self, wanted: dict[tuple[AckKind, int], tuple[frozenset[Role], str]], timeout: float) -> None:
+        """Until each key (kind, stamp) has been acknowledged by its roles (the label says what it is, for the
+        error). A missing acknowledgement that stands for another role names both."""
         acks = self.sim.acks
 
-        def missing() -> str:
-            lost = sorted(r.label for r in set(PARTICIPANTS) - acks.get(key, set()))
-            return f"participant(s) {', '.join(lost)} did not answer {label} within {timeout:g} s"
+        def done() -> bool:
+            return all(roles <= acks.get(key, set()) for key, (roles, _) in wanted.items())
 
-        self.spin_until(lambda: len(acks.get(key, ())) == len(PARTICIPANTS), timeout, missing)
-        acks.pop(key, None)
+        def missing() -> str:
+            parts = []
+            for key, (roles, label) in wanted.items():
+                lost = roles - acks.get(key, set())
+                names = sorted({r.label for r in lost} | {IMPLIED[r].label for r in lost if r in IMPLIED})
+                if names:
+                    parts.append(f"participant(s) {', '.join(names)} did not answer {label}")
+            return f"{'; '.join(parts)} within {timeout:g} s"
+
+        self.spin_until(done, timeout, missing)
 
     def close(self) -> None:
         """Stop the children, then tear down as ros2/examples composed.py; repair a bag a dead monitor left."""
@@ -312,6 +329,7 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
                   f"in {len(blocks)} coupling steps, mode {graph.mode}, run {sim.run_id}")
     pace = Pace(sc["sim.real_time_factor"])
     step, next_report = 0, 0.1
+    previous: tuple[int, str] | None = None  # the last step (stamp, label): the gauges and the monitor may be on it
     for index, n in enumerate(blocks):
         end_ns = (step + n) * sim.dt_ns
         if pace.factor > 0:
@@ -323,17 +341,27 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
         if graph.intra is None:  # a monitor in another process: one delivery instead of two
             sim.record_pub.publish(record_msg(end_ns, {topics.CLOCK: clock_cdr(clock),
                                                        topics.STEP: joint_state_cdr(order)}))
-        graph.wait_acks((AckKind.STEP, end_ns), timeout, f"step {index} (t = {end_ns / 1e9:.4f} s)")
+        this = (end_ns, f"step {index} (t = {end_ns / 1e9:.4f} s)")
+        wanted = {(AckKind.STEP, end_ns): (CHAIN_ROLES, this[1])}
+        if previous is not None:
+            wanted[(AckKind.STEP, previous[0])] = (SINK_ROLES, previous[1])
+        graph.wait_acks(wanted, timeout)
+        if previous is not None:
+            sim.acks.pop((AckKind.STEP, previous[0]))  # every role due has answered it
+        previous = this
         step += n
         if step / system.n_steps >= next_report:
             t = step * system.dt
             log_info(log, f"{100 * step / system.n_steps:3.0f} %  t = {t:.3f} s  {pace.describe(t)}")
             sim.check_alone()
             next_report += 0.1
+    if previous is not None:
+        graph.wait_acks({(AckKind.STEP, previous[0]): (SINK_ROLES, previous[1])}, timeout)
+        sim.acks.pop((AckKind.STEP, previous[0]))
     wall = time.monotonic() - pace.t0
     end_ns = step * sim.dt_ns
     sim.end_pub.publish(end_msg(End(sim.run_id, end_ns)))
-    graph.wait_acks((AckKind.END, end_ns), timeout, "the end of the run")
+    graph.wait_acks({(AckKind.END, end_ns): (frozenset(PARTICIPANTS), "the end of the run")}, timeout)
     graph.spin_until(lambda: sim.summary is not None, timeout, lambda: "monitor_node published no summary")
     deadline = time.monotonic() + GRACE_S
     graph.spin_until(lambda: time.monotonic() > deadline, GRACE_S + 1, lambda: "")
