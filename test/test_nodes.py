@@ -94,8 +94,11 @@ def test_vehicle_node_answers_a_step_and_ignores_another_runs(ros, scenario, sys
         c = m.coupling_of(interface[0], "t", (k, nw))
         assert (c.run_id, c.index, c.ns) == (RUN, 0, 4_000_000)
         assert np.all(c.matrix > 0)  # the wheels stand on the sagging rail under their static loads
-        with pytest.raises(m.ProtocolError, match="step 1 ordered while step 0 still awaits its contact forces"):
-            node.on_step(m.step_msg(m.Step(RUN, 1, k, 8_000_000)))
+        node.on_step(m.step_msg(m.Step(RUN, 1, k, 8_000_000)))  # sim_node orders ahead: held until step 0 is done
+        assert len(interface) == 1 and len(node.orders) == 1
+        with pytest.raises(m.ProtocolError, match=r"step 2 ordered while 2 older ones await their contact forces "
+                                                  r"\(sim_node orders at most 2 ahead\)"):
+            node.on_step(m.step_msg(m.Step(RUN, 2, k, 12_000_000)))
         with pytest.raises(m.ProtocolError, match=r"_coupling/contact: a 40 x 3 matrix .* expects k x 8"):
             node.on_contact(m.coupling_msg(m.Coupling(RUN, 0, 4_000_000, np.zeros((k, 3)))))
         x = system.wheel_x((1 + np.arange(k)) * system.dt)
@@ -103,6 +106,11 @@ def test_vehicle_node_answers_a_step_and_ignores_another_runs(ros, scenario, sys
         with pytest.raises(m.ProtocolError, match="wheel positions of step 0 differ from this scenario's by 0.01 m"):
             node.on_contact(m.coupling_msg(m.Coupling(RUN, 0, 4_000_000, shifted)))
         assert acks == []
+        held = np.hstack([x, np.tile(system.vehicle.static_loads, (k, 1))])
+        node.on_contact(m.coupling_msg(m.Coupling(RUN, 0, 4_000_000, held)))
+        # the answer, then at once the free response of the order held
+        assert [m.ack_of(a, "t").ns for a in acks] == [4_000_000]
+        assert [m.coupling_of(i, "t", (k, nw)).index for i in interface] == [0, 1] and node.pending == (1, k)
     finally:
         node.destroy_node()
 

@@ -45,6 +45,11 @@ class Role(IntEnum):
         return f"{self.name.lower()}_node"
 
 
+# sim_node orders step N + ORDERS_AHEAD once the train has answered step N: the train finds its next order
+# waiting when it answers, and sim_node's own two deliveries leave the train and bridge's critical path
+ORDERS_AHEAD = 2
+
+
 class AckKind(IntEnum):
     """What a /sim/ack acknowledges."""
 

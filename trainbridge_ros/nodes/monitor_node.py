@@ -65,8 +65,9 @@ OWN_OUTPUTS = {topics.FACTORS, topics.MONITOR_DECK_ACCELERATION, topics.DIAGNOST
 DECK_ACCELERATION_NAMES = ["peak_ms2", "current_ms2"]  # monitor/deck_acceleration: in the modes up to the cut-off
 FACTOR_NAMES = ["impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
                 "max_wheel_load_n", "min_wheel_load_n"]
-# what a coupling step needs before its acknowledgement
-STEP_TOPICS = {topics.CONTACT, topics.DEFLECTION_PEAK, topics.DECK_ACCELERATION}
+# what a coupling step needs before its acknowledgement (and the strain, on the steps the gauges publish one):
+# once the monitor has them, every message of the graph stamped up to that step is in
+STEP_TOPICS = {topics.STEP, topics.CONTACT, topics.DEFLECTION_PEAK, topics.DECK_ACCELERATION}
 PACE_TASK = "real-time pace"
 RELEASE_LAG_STEPS = 2  # a message of step N can still arrive while step N + 1 runs; hold the bag that long
 
@@ -93,6 +94,8 @@ class MonitorNode(Participant):
         self.every = sc["monitor.publish_every"]
         self.lag_ns = RELEASE_LAG_STEPS * sc["coupling.substeps"] * round(system.dt * 1e9)
         self.seen: dict[int, set[str]] = {}
+        every = sc["gauges.output_every"]  # the gauges' rate, as strain_gauge_node counts its deflections
+        self.strain_due = {ns for i, ns in enumerate(self.stamps) if (i + 1) % every == 0}
         self.count = 0
         self.wall_start: float | None = None
         self.last_ns = 0
@@ -166,8 +169,6 @@ class MonitorNode(Participant):
             self.bag.add(name, data)
             nw = self.n_wheels
             self.metrics.add_loads(contact.matrix[:, :nw], contact.matrix[:, nw:])
-            self.bag.release(contact.ns - self.lag_ns)
-            self._stop_if_bag_failed()
             self._arrived(contact.ns, topic)
         elif topic == topics.DEFLECTION_PEAK:
             peak = self.decode(deflection_peak_of, msg, topic, self.n_deck)
@@ -189,15 +190,25 @@ class MonitorNode(Participant):
             run = (self.decode(coupling_of, msg, topic, (None, self.n_wheels)) if topic == topics.INTERFACE
                    else self.decode(RUN_TAGGED[topic], msg, topic)).run_id
             if self.ours(run):
-                self.bag.add(name, data)
+                ns = self.bag.add(name, data)
+                if topic == topics.STEP and ns is not None:
+                    self._arrived(ns, topic)
         else:
-            self.bag.add(name, data)
+            ns = self.bag.add(name, data)
+            if topic == topics.STRAIN and ns in self.strain_due:
+                self._arrived(ns, topic)
 
     def _arrived(self, ns: int, topic: str) -> None:
         got = self.seen.setdefault(ns, set())
         got.add(topic)
-        if got >= STEP_TOPICS:
+        if got >= STEP_TOPICS and (topics.STRAIN in got or ns not in self.strain_due):
             del self.seen[ns]
+            # each topic arrives in order, so the steps complete in order; what is not the graph's (a replay)
+            # may still come up to RELEASE_LAG_STEPS late
+            self.bag.release(ns - self.lag_ns)
+            self._stop_if_bag_failed()
+            if self.failure:
+                return
             self.count += 1
             self.last_ns = ns
             if self.wall_start is None:

@@ -35,6 +35,7 @@ from . import topics
 from .bridge_node import BridgeNode
 from .intra_process import IntraProcess, local_subscribers, publish
 from .messages import (
+    ORDERS_AHEAD,
     RUN_ID_MAX,
     Ack,
     AckKind,
@@ -55,7 +56,7 @@ from .messages import (
 )
 from .monitor_node import MonitorNode
 from .params import as_json, check_same_scenario, declare_scenario
-from .participant import RUN_ID, Participant, decode, publishers_on
+from .participant import RUN_ID, Participant, decode, publishers_on, step_end_stamps
 from .runtime import (
     EXIT_CONFIG,
     EXIT_FAILED,
@@ -83,10 +84,12 @@ PARTICIPANTS: dict[Role, type[Participant]] = {Role.BRIDGE: BridgeNode, Role.VEH
 # the bridge too (one delivery less per step); every role acknowledges the end
 STEP_ROLES = frozenset({Role.VEHICLE, Role.STRAIN_GAUGE, Role.MONITOR})
 IMPLIED = {Role.VEHICLE: Role.BRIDGE}  # role -> the role its step acknowledgement implies
-# the train must have finished step N before step N + 1 is ordered; the gauges and the monitor, which feed
-# nothing back, may still be on step N while N + 1 runs (the two cores work on both at once)
+# step N + ORDERS_AHEAD is ordered once the train has answered step N (messages.py) and the gauges and the
+# monitor, which feed nothing back, step N - SINK_LAG_STEPS: they work on one step while the train and the
+# bridge work on the next (the machine's two cores on both at once)
 CHAIN_ROLES = frozenset({Role.VEHICLE})
 SINK_ROLES = STEP_ROLES - CHAIN_ROLES
+SINK_LAG_STEPS = 1
 GRACE_S = 0.3  # spin after the end so the last messages reach the bag
 # the summary's numbers that make the verdict: each must be finite and physically plausible
 VERDICT_NUMBERS = ("impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
@@ -328,36 +331,43 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
     log_info(log, f"{sc['scenario.name']} at {sc['train.speed_kmh']:g} km/h: {system.n_steps} steps of {system.dt:g} s "
                   f"in {len(blocks)} coupling steps, mode {graph.mode}, run {sim.run_id}")
     pace = Pace(sc["sim.real_time_factor"])
+    stamps = step_end_stamps(system, sc["coupling.substeps"])
+    labels = [f"step {i} (t = {ns / 1e9:.4f} s)" for i, ns in enumerate(stamps)]
+
     step, next_report = 0, 0.1
-    previous: tuple[int, str] | None = None  # the last step (stamp, label): the gauges and the monitor may be on it
     for index, n in enumerate(blocks):
-        end_ns = (step + n) * sim.dt_ns
+        end_ns = stamps[index]
         if pace.factor > 0:
             due = pace.due(step * system.dt)
             graph.spin_until(lambda due=due: time.monotonic() >= due, timeout, lambda: "")
+        # before step i: the train has answered step i - ORDERS_AHEAD, the sinks step i - ORDERS_AHEAD - SINK_LAG_STEPS
+        train, sinks = index - ORDERS_AHEAD, index - ORDERS_AHEAD - SINK_LAG_STEPS
+        due_now = {}
+        if train >= 0:
+            due_now[(AckKind.STEP, stamps[train])] = (CHAIN_ROLES, labels[train])
+        if sinks >= 0:
+            due_now[(AckKind.STEP, stamps[sinks])] = (SINK_ROLES, labels[sinks])
+        graph.wait_acks(due_now, timeout)
+        if sinks >= 0:
+            sim.acks.pop((AckKind.STEP, stamps[sinks]))  # every role due has answered it
         clock, order = Clock(clock=stamp(end_ns)), step_msg(Step(sim.run_id, index, n, end_ns))
         publish(graph.intra, sim.clock_pub, clock)  # first: no message of the step is ahead of it
         publish(graph.intra, sim.step_pub, order)
         if graph.intra is None:  # a monitor in another process: one delivery instead of two
             sim.record_pub.publish(record_msg(end_ns, {topics.CLOCK: clock_cdr(clock),
                                                        topics.STEP: joint_state_cdr(order)}))
-        this = (end_ns, f"step {index} (t = {end_ns / 1e9:.4f} s)")
-        wanted = {(AckKind.STEP, end_ns): (CHAIN_ROLES, this[1])}
-        if previous is not None:
-            wanted[(AckKind.STEP, previous[0])] = (SINK_ROLES, previous[1])
-        graph.wait_acks(wanted, timeout)
-        if previous is not None:
-            sim.acks.pop((AckKind.STEP, previous[0]))  # every role due has answered it
-        previous = this
         step += n
         if step / system.n_steps >= next_report:
             t = step * system.dt
             log_info(log, f"{100 * step / system.n_steps:3.0f} %  t = {t:.3f} s  {pace.describe(t)}")
             sim.check_alone()
             next_report += 0.1
-    if previous is not None:
-        graph.wait_acks({(AckKind.STEP, previous[0]): (SINK_ROLES, previous[1])}, timeout)
-        sim.acks.pop((AckKind.STEP, previous[0]))
+    # the steps still unanswered: every role due on each
+    last = range(max(0, len(blocks) - ORDERS_AHEAD - SINK_LAG_STEPS), len(blocks))
+    graph.wait_acks({(AckKind.STEP, stamps[j]): (STEP_ROLES if j >= len(blocks) - ORDERS_AHEAD else SINK_ROLES,
+                                                  labels[j]) for j in last}, timeout)
+    for j in last:
+        sim.acks.pop((AckKind.STEP, stamps[j]))
     wall = time.monotonic() - pace.t0
     end_ns = step * sim.dt_ns
     sim.end_pub.publish(end_msg(End(sim.run_id, end_ns)))

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 from sensor_msgs.msg import JointState
 
 from ..model.partition import VehiclePartition
 from . import topics
-from .messages import Coupling, ProtocolError, Role, coupling_msg, coupling_of, step_of
+from .messages import ORDERS_AHEAD, Coupling, ProtocolError, Role, Step, coupling_msg, coupling_of, step_of
 from .participant import Participant
 from .runtime import run_node
 
@@ -29,6 +31,7 @@ class VehicleNode(Participant):
         self.part.warm_up()
         self.n_wheels = self.system.vehicle.n_wheels
         self.pending: tuple[int, int] | None = None  # (coupling index, sub-steps) awaiting contact forces
+        self.orders: deque[Step] = deque()  # steps ordered while the last one awaits its contact forces
         self.interface_pub = self.create_publisher(JointState, topics.INTERFACE, topics.PROTOCOL)
         self.subscribe(JointState, topics.STEP, self.on_step, topics.PROTOCOL)
         self.subscribe(JointState, topics.CONTACT, self.on_contact, topics.PROTOCOL)
@@ -42,9 +45,17 @@ class VehicleNode(Participant):
         step = self.decode(step_of, msg, topics.STEP)
         if not self.ours(step.run_id):
             return
-        if self.pending is not None:
-            raise ProtocolError(f"{self.full(topics.STEP)}: step {step.index} ordered while step "
-                                f"{self.pending[0]} still awaits its contact forces")
+        if len(self.orders) + (self.pending is not None) >= ORDERS_AHEAD:
+            raise ProtocolError(f"{self.full(topics.STEP)}: step {step.index} ordered while "
+                                f"{len(self.orders) + 1} older ones await their contact forces (sim_node "
+                                f"orders at most {ORDERS_AHEAD} ahead)")
+        self.orders.append(step)
+        if self.pending is None:
+            self._next()
+
+    def _next(self) -> None:
+        """Publish the free response of the oldest step ordered: the bridge's contact forces answer it."""
+        step = self.orders.popleft()
         self.pending = (step.index, step.substeps)
         self.publish(self.interface_pub, coupling_msg(Coupling(self.run_id, step.index, step.end_ns,
                                                                self.part.interface(step.substeps))))
@@ -67,6 +78,8 @@ class VehicleNode(Participant):
         self.part.advance(m[:, nw:])
         self.pending = None
         self.ack(contact.ns)
+        if self.orders:
+            self._next()
 
 
 def main(args: list[str] | None = None) -> int:
