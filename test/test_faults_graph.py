@@ -69,7 +69,8 @@ def test_hung_monitor_stops_the_run_and_its_bag_stays_readable(tmp_path):
     wait_recording(proc, tmp_path)
     os.kill(child_pid(proc, "monitor_node"), signal.SIGSTOP)
     code, _, err = finish(proc, 60)
-    assert code == 1 and "monitor_node did not answer" in err, err[-2000:]
+    assert code == 1 and "monitor_node, strain_gauge_node did not answer" in err, err[-2000:]
+    assert "waiting for strain_gauge_node" not in err, err[-2000:]  # the gauges did their part
     assert len(read_bag(only_bag(tmp_path))["/bridge/deflection"]) > 0
     assert wait_no_processes() == []
 

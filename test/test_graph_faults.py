@@ -77,6 +77,8 @@ def test_hung_participant_times_out_naming_it(tmp_path):
     finally:
         with contextlib.suppress(ProcessLookupError):  # sim_node's clean-up may have killed it already
             os.kill(pid, signal.SIGCONT)
-    assert code == 1 and "strain_gauge_node did not answer" in err, err[-2000:]
+    # the monitor answers for the gauges on the steps they publish: sim_node names both, the monitor which one
+    assert code == 1 and "monitor_node, strain_gauge_node did not answer" in err, err[-2000:]
+    assert "waiting for strain_gauge_node" in err, err[-2000:]
     assert len(read_bag(only_bag(tmp_path))["/bridge/deflection"]) > 0
     assert wait_no_processes() == []

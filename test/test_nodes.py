@@ -75,7 +75,7 @@ def test_strain_gauge_node_publishes_strain_of_one_deflection(ros, scenario, sys
         assert len(strain) == 1 and list(strain[0].name) == list(scenario["gauges.names"])
         assert m.ns_of(strain[0].header.stamp) == ns
         assert strain[0].position[0] > 0  # sagging: tension below the neutral axis at midspan
-        assert [m.ack_of(a, "t") for a in acks] == [m.Ack(RUN, m.Role.STRAIN_GAUGE, m.AckKind.STEP, ns)]
+        assert acks == []  # the strain is the answer: the monitor acknowledges the step once it has recorded it
         with pytest.raises(m.ProtocolError, match=r"bridge/deflection: a message stamped 0\.0040 s where this run "
                                                   r"expects 0\.0080 s; publishers on /bridge/deflection"):
             node.on_deflection(m.deflection_msg(ns, [f"d{i}" for i in range(n)], d))  # the same step twice
@@ -158,7 +158,7 @@ def test_nodes_of_one_process_exchange_a_coupling_step_by_call_and_still_publish
         intra.publish(step_topic, m.step_msg(m.Step(RUN, 0, k, 4_000_000)))
         assert intra.run_pending() and not intra.pending
         # the chain ran in publication order: order -> free response -> forces and deck -> train and gauges
-        assert [(a.role, a.ns) for a in acks] == [(m.Role.VEHICLE, 4_000_000), (m.Role.STRAIN_GAUGE, 4_000_000)]
+        assert [(a.role, a.ns) for a in acks] == [(m.Role.VEHICLE, 4_000_000)]  # the bridge's and gauges' implied
         # the protocol messages still went out on DDS (transient-local: their history is for late readers); the
         # volatile outputs only go to DDS while a DDS reader is matched, and none is
         assert {name: len(sent) for name, sent in published.items()} == {

@@ -9,6 +9,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.publisher import Publisher
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
@@ -69,6 +71,7 @@ FACTOR_NAMES = ["impact_factor", "dynamic_factor", "unloading_rate", "max_deflec
 # once the monitor has them, every message of the graph stamped up to that step is in
 STEP_TOPICS = {topics.STEP, topics.CONTACT, topics.DEFLECTION_PEAK, topics.DECK_ACCELERATION}
 PACE_TASK = "real-time pace"
+STRAIN_WAIT_S = 1.0  # how long a step may wait for its strain alone before the monitor says so
 RELEASE_LAG_STEPS = 2  # a message of step N can still arrive while step N + 1 runs; hold the bag that long
 
 
@@ -96,6 +99,10 @@ class MonitorNode(Participant):
         self.seen: dict[int, set[str]] = {}
         every = sc["gauges.output_every"]  # the gauges' rate, as strain_gauge_node counts its deflections
         self.strain_due = {ns for i, ns in enumerate(self.stamps) if (i + 1) % every == 0}
+        # my answer stands for the gauges' on those steps: if their strain does not come, say so, since sim_node
+        # can only name both of us
+        self.awaiting_strain: tuple[int, float] | None = None  # (stamp, since when [s, monotonic])
+        self.create_timer(STRAIN_WAIT_S, self._report_missing_strain, clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.count = 0
         self.wall_start: float | None = None
         self.last_ns = 0
@@ -201,8 +208,14 @@ class MonitorNode(Participant):
     def _arrived(self, ns: int, topic: str) -> None:
         got = self.seen.setdefault(ns, set())
         got.add(topic)
-        if got >= STEP_TOPICS and (topics.STRAIN in got or ns not in self.strain_due):
+        if got >= STEP_TOPICS and topics.STRAIN not in got and ns in self.strain_due:
+            if self.awaiting_strain is None:
+                self.awaiting_strain = (ns, time.monotonic())
+            return
+        if got >= STEP_TOPICS:
             del self.seen[ns]
+            if self.awaiting_strain is not None and self.awaiting_strain[0] == ns:
+                self.awaiting_strain = None
             # each topic arrives in order, so the steps complete in order; what is not the graph's (a replay)
             # may still come up to RELEASE_LAG_STEPS late
             self.bag.release(ns - self.lag_ns)
@@ -217,6 +230,13 @@ class MonitorNode(Participant):
                 self.publish_status(ns)
             if not self.failure:
                 self.ack(ns)
+
+    def _report_missing_strain(self) -> None:
+        if self.awaiting_strain is not None and time.monotonic() - self.awaiting_strain[1] >= STRAIN_WAIT_S:
+            ns, _ = self.awaiting_strain
+            self.get_logger().warning(f"step ending at t = {ns / 1e9:.4f} s: all in but {self.full(topics.STRAIN)}; "
+                                      f"waiting for strain_gauge_node ({self.publishers_on(topics.STRAIN)})")
+            self.awaiting_strain = (ns, math.inf)  # once per step
 
     def _stop_if_bag_failed(self) -> None:
         if self.bag.error and not self.failure:

@@ -81,9 +81,10 @@ from .vehicle_node import VehicleNode
 PARTICIPANTS: dict[Role, type[Participant]] = {Role.BRIDGE: BridgeNode, Role.VEHICLE: VehicleNode,
                                                Role.STRAIN_GAUGE: StrainGaugeNode, Role.MONITOR: MonitorNode}
 # who acknowledges a coupling step: the train's answer follows the bridge's contact forces, so it stands for
-# the bridge too (one delivery less per step); every role acknowledges the end
+# the bridge's; the monitor answers once it has the step's strain, so on a step the gauges publish one it
+# stands for theirs (one delivery less per step each); every role acknowledges the end
 STEP_ROLES = frozenset({Role.VEHICLE, Role.STRAIN_GAUGE, Role.MONITOR})
-IMPLIED = {Role.VEHICLE: Role.BRIDGE}  # role -> the role its step acknowledgement implies
+IMPLIED = {Role.VEHICLE: Role.BRIDGE, Role.MONITOR: Role.STRAIN_GAUGE}  # role -> the role its answer can stand for
 # step N + ORDERS_AHEAD is ordered once the train has answered step N (messages.py) and the gauges and the
 # monitor, which feed nothing back, step N - SINK_LAG_STEPS: they work on one step while the train and the
 # bridge work on the next (the machine's two cores on both at once)
@@ -274,7 +275,8 @@ class Graph:
             parts = []
             for key, (roles, label) in wanted.items():
                 lost = roles - acks.get(key, set())
-                names = sorted({r.label for r in lost} | {IMPLIED[r].label for r in lost if r in IMPLIED})
+                names = sorted({r.label for r in lost}
+                               | {IMPLIED[r].label for r in lost if r in IMPLIED and IMPLIED[r] not in roles})
                 if names:
                     parts.append(f"participant(s) {', '.join(names)} did not answer {label}")
             return f"{'; '.join(parts)} within {timeout:g} s"
@@ -333,6 +335,11 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
     pace = Pace(sc["sim.real_time_factor"])
     stamps = step_end_stamps(system, sc["coupling.substeps"])
     labels = [f"step {i} (t = {ns / 1e9:.4f} s)" for i, ns in enumerate(stamps)]
+    every = sc["gauges.output_every"]
+
+    def sinks_of(j: int) -> frozenset[Role]:
+        """The gauges answer step j themselves unless they publish its strain (strain_gauge_node's count)."""
+        return SINK_ROLES - {Role.STRAIN_GAUGE} if (j + 1) % every == 0 else SINK_ROLES
 
     step, next_report = 0, 0.1
     for index, n in enumerate(blocks):
@@ -346,7 +353,7 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
         if train >= 0:
             due_now[(AckKind.STEP, stamps[train])] = (CHAIN_ROLES, labels[train])
         if sinks >= 0:
-            due_now[(AckKind.STEP, stamps[sinks])] = (SINK_ROLES, labels[sinks])
+            due_now[(AckKind.STEP, stamps[sinks])] = (sinks_of(sinks), labels[sinks])
         graph.wait_acks(due_now, timeout)
         if sinks >= 0:
             sim.acks.pop((AckKind.STEP, stamps[sinks]))  # every role due has answered it
@@ -364,8 +371,8 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
             next_report += 0.1
     # the steps still unanswered: every role due on each
     last = range(max(0, len(blocks) - ORDERS_AHEAD - SINK_LAG_STEPS), len(blocks))
-    graph.wait_acks({(AckKind.STEP, stamps[j]): (STEP_ROLES if j >= len(blocks) - ORDERS_AHEAD else SINK_ROLES,
-                                                  labels[j]) for j in last}, timeout)
+    graph.wait_acks({(AckKind.STEP, stamps[j]): (sinks_of(j) | (CHAIN_ROLES if j >= len(blocks) - ORDERS_AHEAD
+                                                                else frozenset()), labels[j]) for j in last}, timeout)
     for j in last:
         sim.acks.pop((AckKind.STEP, stamps[j]))
     wall = time.monotonic() - pace.t0

@@ -41,10 +41,11 @@ class StrainGaugeNode(Participant):
         ns = d.ns
         self.count += 1
         self.last = (ns, eps)
-        if self.count % self.every == 0:
+        if self.count % self.every == 0:  # the answer: the monitor acknowledges the step once it has recorded it
             self.publish(self.strain_pub, joint_state(ns, self.names, eps))
             self.last = None
-        self.ack(ns)
+        else:
+            self.ack(ns)
 
     def on_end(self, ns: int) -> None:
         if self.last is not None:  # the final sample is always published

@@ -77,9 +77,9 @@ class VehicleNode(Participant):
                                 "scenarios")
         self.part.advance(m[:, nw:])
         self.pending = None
-        self.ack(contact.ns)
-        if self.orders:
+        if self.orders:  # first the bridge's next input: the train and the bridge are the critical path
             self._next()
+        self.ack(contact.ns)
 
 
 def main(args: list[str] | None = None) -> int:
