@@ -3,6 +3,8 @@
 No graph runs: each node's callback is called directly and its publishers are replaced by recorders.
 """
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import rclpy
@@ -260,6 +262,33 @@ def test_pace_holds_sim_time_to_wall_time():
     assert paced.due(2.0) == pytest.approx(paced.t0 + 4.0)
     assert free.due(2.0) == free.t0
     assert "(requested 0.5)" in paced.describe(1.0) and "(requested as fast as possible)" in free.describe(1.0)
+
+
+def test_a_missing_answer_names_every_role_it_stands_for():
+    from trainbridge_ros.nodes.sim_node import Graph
+
+    class Waiting:  # Graph.wait_acks against sim_node's acknowledgements so far, reporting instead of spinning
+        sim = SimpleNamespace(acks={(m.AckKind.STEP, 4_000_000): {m.Role.VEHICLE}})
+
+        def spin_until(self, done, timeout, what):
+            self.done, self.what = done(), what()
+
+    graph = Waiting()
+    mon, veh, gauges = frozenset({m.Role.MONITOR}), frozenset({m.Role.VEHICLE}), frozenset({m.Role.STRAIN_GAUGE})
+    Graph.wait_acks(graph, {(m.AckKind.STEP, 4_000_000): (mon, "step 0"),  # a step with strain: both named
+                            (m.AckKind.STEP, 8_000_000): (veh, "step 1")}, 2.0)
+    assert not graph.done
+    assert graph.what == ("participant(s) monitor_node, strain_gauge_node did not answer step 0; participant(s) "
+                          "bridge_node, vehicle_node did not answer step 1 within 2 s")
+    # a step without strain: the gauges answer it themselves, so the monitor's answer stands only for itself
+    Graph.wait_acks(graph, {(m.AckKind.STEP, 4_000_000): (mon | gauges | veh, "step 0")}, 2.0)
+    assert graph.what == "participant(s) monitor_node, strain_gauge_node did not answer step 0 within 2 s"
+    graph.sim.acks[(m.AckKind.STEP, 4_000_000)] |= {m.Role.STRAIN_GAUGE}
+    Graph.wait_acks(graph, {(m.AckKind.STEP, 4_000_000): (mon | gauges | veh, "step 0")}, 2.0)
+    assert graph.what == "participant(s) monitor_node did not answer step 0 within 2 s"
+    graph.sim.acks[(m.AckKind.STEP, 4_000_000)] |= {m.Role.MONITOR}
+    Graph.wait_acks(graph, {(m.AckKind.STEP, 4_000_000): (mon | gauges | veh, "step 0")}, 2.0)
+    assert graph.done
 
 
 def test_log_info_logs_with_the_callers_name(ros, capfd):
