@@ -57,7 +57,7 @@ def record(pub) -> list:
 
 
 def listen(node, pub) -> None:
-    """A DDS reader on the publisher's topic: a volatile output goes to DDS only while one is matched."""
+    """A DDS reader on the publisher's topic: a message goes to DDS only while one is matched."""
     node.create_subscription(JointState, pub.topic_name, lambda msg: None, topics.OUTPUT)
     assert pub.get_subscription_count() == 1  # matched within one process at once
 
@@ -89,6 +89,7 @@ def test_vehicle_node_answers_a_step_and_ignores_another_runs(ros, scenario, sys
     node = VehicleNode(scenario, system, RUN)
     try:
         interface, acks = record(node.interface_pub), record(node.ack_pub)
+        listen(node, node.interface_pub)  # the bridge, in its process
         k, nw = scenario["coupling.substeps"], system.vehicle.n_wheels
         node.on_step(m.step_msg(m.Step(RUN + 1, 0, k, 4_000_000)))  # another twin's order
         assert interface == [] and node.ignored == 1
@@ -123,6 +124,7 @@ def test_bridge_node_answers_the_free_response_with_forces_and_the_deck(ros, sce
     try:
         contact, deflection, acks = record(node.contact_pub), record(node.deflection_pub), record(node.ack_pub)
         listen(node, node.deflection_pub)
+        listen(node, node.contact_pub)  # the train, in its process
         k, nw = scenario["coupling.substeps"], system.vehicle.n_wheels
         free = vehicle.interface(k)
         node.on_interface(m.coupling_msg(m.Coupling(RUN + 1, 0, 4_000_000, free)))  # another twin's
@@ -161,15 +163,18 @@ def test_nodes_of_one_process_exchange_a_coupling_step_by_call_and_still_publish
         assert intra.run_pending() and not intra.pending
         # the chain ran in publication order: order -> free response -> forces and deck -> train and gauges
         assert [(a.role, a.ns) for a in acks] == [(m.Role.VEHICLE, 4_000_000)]  # the bridge's and gauges' implied
-        # the protocol messages still went out on DDS (transient-local: their history is for late readers); the
-        # volatile outputs only go to DDS while a DDS reader is matched, and none is
+        # a message goes to DDS only while a DDS reader is matched, and none is: the outputs' readers come and
+        # go, and the protocol's history is for participants in other processes, which there are none of
         assert {name: len(sent) for name, sent in published.items()} == {
-            "interface_pub": 1, "contact_pub": 1, "deflection_pub": 0, "strain_pub": 0}
+            "interface_pub": 0, "contact_pub": 0, "deflection_pub": 0, "strain_pub": 0}
         assert vehicle.part.step == bridge.part.step == k and vehicle.pending is None
         assert not intra.run_pending()
         listen(gauges, bridge.deflection_pub)
+        listen(gauges, bridge.contact_pub)  # `ros2 topic echo --include-hidden-topics /_coupling/contact`
         intra.publish(step_topic, m.step_msg(m.Step(RUN, 1, k, 8_000_000)))
-        assert intra.run_pending() and len(published["deflection_pub"]) == 1  # an outside reader gets every one
+        assert intra.run_pending()  # an outside reader gets every one from then on
+        assert {name: len(sent) for name, sent in published.items()} == {
+            "interface_pub": 0, "contact_pub": 1, "deflection_pub": 1, "strain_pub": 0}
     finally:
         for node in nodes:
             node.destroy_node()

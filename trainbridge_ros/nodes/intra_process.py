@@ -17,6 +17,7 @@ from collections.abc import Callable
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy
 
+from . import topics
 from .messages import Ack
 
 
@@ -56,10 +57,13 @@ def publish(intra: IntraProcess | None, publisher: Publisher, msg: object) -> No
     """Publish msg on DDS and hand it to the subscribers in this process (none without intra-process deliveries).
 
     A volatile topic with no DDS reader matched is not handed to DDS: no reader could get the sample, now or
-    later (a late one starts at the next), and rclpy's conversion of the message costs 10-40 us (README,
-    Performance). A transient-local topic is always published: its history is for readers that come later.
+    later (a late one starts at the next), and rclpy's conversion of the message and the write cost 30-100 us
+    (README, Performance). Nor is a protocol topic: its history is for participants in other processes, which
+    have matched before the first step (sim_node's handshake), so with all of them in this process only an
+    outside reader, while matched, gets it. /clock and the latched topics are always published: their
+    history is for readers that come later.
     """
-    if publisher.qos_profile.durability != DurabilityPolicy.VOLATILE or publisher.get_subscription_count():
+    if _for_later_readers(publisher) or publisher.get_subscription_count():
         publisher.publish(msg)
     if intra is not None:
         intra.publish(topic_name(publisher), msg)
@@ -68,6 +72,17 @@ def publish(intra: IntraProcess | None, publisher: Publisher, msg: object) -> No
 def local_subscribers(intra: IntraProcess | None, publisher: Publisher) -> int:
     """Subscribers of the publisher's topic served by intra-process calls (none without them)."""
     return intra.subscribers(topic_name(publisher)) if intra is not None else 0
+
+
+_FOR_LATER_READERS: dict[Publisher, bool] = {}
+
+
+def _for_later_readers(publisher: Publisher) -> bool:
+    """Whether the publisher keeps a history for readers that come later (transient-local, not the protocol)."""
+    if publisher not in _FOR_LATER_READERS:
+        qos = publisher.qos_profile
+        _FOR_LATER_READERS[publisher] = qos.durability != DurabilityPolicy.VOLATILE and qos != topics.PROTOCOL
+    return _FOR_LATER_READERS[publisher]
 
 
 _TOPIC_NAMES: dict[Publisher, str] = {}
