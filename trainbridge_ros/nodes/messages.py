@@ -48,6 +48,9 @@ class Role(IntEnum):
 # sim_node orders step N + ORDERS_AHEAD once the train has answered step N: the train finds its next order
 # waiting when it answers, and sim_node's own two deliveries leave the train and bridge's critical path
 ORDERS_AHEAD = 2
+# and once the gauges and the monitor, which feed nothing back, have answered step N - SINK_LAG_STEPS: they work
+# on one step while the train and the bridge compute the next (the machine's two cores on both at once)
+SINK_LAG_STEPS = 1
 
 
 class AckKind(IntEnum):

@@ -26,6 +26,8 @@ from .bag_recorder import BagRecorder, header_stamp_ns, offered_qos
 from .diagnostics import ERROR, OK, WARN, FunctionDiagnosticTask, Updater, summarize
 from .intra_process import publish, topic_name
 from .messages import (
+    ORDERS_AHEAD,
+    SINK_LAG_STEPS,
     Role,
     coupling_of,
     deck_acceleration_of,
@@ -67,12 +69,15 @@ OWN_OUTPUTS = {topics.FACTORS, topics.MONITOR_DECK_ACCELERATION, topics.DIAGNOST
 DECK_ACCELERATION_NAMES = ["peak_ms2", "current_ms2"]  # monitor/deck_acceleration: in the modes up to the cut-off
 FACTOR_NAMES = ["impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
                 "max_wheel_load_n", "min_wheel_load_n"]
-# what a coupling step needs before its acknowledgement (and the strain, on the steps the gauges publish one):
-# once the monitor has them, every message of the graph stamped up to that step is in
-STEP_TOPICS = {topics.STEP, topics.CONTACT, topics.DEFLECTION_PEAK, topics.DECK_ACCELERATION}
+# what a coupling step's metrics and status take: all from the bridge, in order, so a status of step N holds
+# the data up to N exactly, whatever else has come
+METRIC_TOPICS = {topics.CONTACT, topics.DEFLECTION_PEAK, topics.DECK_ACCELERATION}
+# what the step's acknowledgement waits for besides (and the strain, on the steps the gauges publish one):
+# then every message of the graph stamped up to that step is in
+STEP_TOPICS = METRIC_TOPICS | {topics.STEP}
 PACE_TASK = "real-time pace"
 STRAIN_WAIT_S = 1.0  # how long a step may wait for its strain alone before the monitor says so
-RELEASE_LAG_STEPS = 2  # a message of step N can still arrive while step N + 1 runs; hold the bag that long
+RELEASE_LAG_STEPS = ORDERS_AHEAD + SINK_LAG_STEPS - 1  # see take(): the bag is held that many steps
 
 
 class MonitorNode(Participant):
@@ -176,6 +181,10 @@ class MonitorNode(Participant):
             self.bag.add(name, data)
             nw = self.n_wheels
             self.metrics.add_loads(contact.matrix[:, :nw], contact.matrix[:, nw:])
+            # sim_node ordered step N once this monitor had answered step N - ORDERS_AHEAD - SINK_LAG_STEPS, i.e.
+            # had every message of it: what is stamped before RELEASE_LAG_STEPS steps back is all in
+            self.bag.release(contact.ns - self.lag_ns)
+            self._stop_if_bag_failed()
             self._arrived(contact.ns, topic)
         elif topic == topics.DEFLECTION_PEAK:
             peak = self.decode(deflection_peak_of, msg, topic, self.n_deck)
@@ -208,28 +217,24 @@ class MonitorNode(Participant):
     def _arrived(self, ns: int, topic: str) -> None:
         got = self.seen.setdefault(ns, set())
         got.add(topic)
-        if got >= STEP_TOPICS and topics.STRAIN not in got and ns in self.strain_due:
-            if self.awaiting_strain is None:
-                self.awaiting_strain = (ns, time.monotonic())
-            return
-        if got >= STEP_TOPICS:
-            del self.seen[ns]
-            if self.awaiting_strain is not None and self.awaiting_strain[0] == ns:
-                self.awaiting_strain = None
-            # each topic arrives in order, so the steps complete in order; what is not the graph's (a replay)
-            # may still come up to RELEASE_LAG_STEPS late
-            self.bag.release(ns - self.lag_ns)
-            self._stop_if_bag_failed()
-            if self.failure:
-                return
+        if topic in METRIC_TOPICS and got >= METRIC_TOPICS:  # once per step: its metrics are in
             self.count += 1
             self.last_ns = ns
             if self.wall_start is None:
                 self.wall_start = time.monotonic()
             if self.count % self.every == 0:
                 self.publish_status(ns)
-            if not self.failure:
-                self.ack(ns)
+        if not got >= STEP_TOPICS:
+            return
+        if topics.STRAIN not in got and ns in self.strain_due:
+            if self.awaiting_strain is None:
+                self.awaiting_strain = (ns, time.monotonic())
+            return
+        del self.seen[ns]
+        if self.awaiting_strain is not None and self.awaiting_strain[0] == ns:
+            self.awaiting_strain = None
+        if not self.failure:
+            self.ack(ns)
 
     def _report_missing_strain(self) -> None:
         if self.awaiting_strain is not None and time.monotonic() - self.awaiting_strain[1] >= STRAIN_WAIT_S:

@@ -37,6 +37,7 @@ from .intra_process import IntraProcess, local_subscribers, publish
 from .messages import (
     ORDERS_AHEAD,
     RUN_ID_MAX,
+    SINK_LAG_STEPS,
     Ack,
     AckKind,
     Announcement,
@@ -85,12 +86,10 @@ PARTICIPANTS: dict[Role, type[Participant]] = {Role.BRIDGE: BridgeNode, Role.VEH
 # stands for theirs (one delivery less per step each); every role acknowledges the end
 STEP_ROLES = frozenset({Role.VEHICLE, Role.STRAIN_GAUGE, Role.MONITOR})
 IMPLIED = {Role.VEHICLE: Role.BRIDGE, Role.MONITOR: Role.STRAIN_GAUGE}  # role -> the role its answer can stand for
-# step N + ORDERS_AHEAD is ordered once the train has answered step N (messages.py) and the gauges and the
-# monitor, which feed nothing back, step N - SINK_LAG_STEPS: they work on one step while the train and the
-# bridge work on the next (the machine's two cores on both at once)
+# step N + ORDERS_AHEAD is ordered once the train has answered step N and the gauges and the monitor step
+# N - SINK_LAG_STEPS (messages.py)
 CHAIN_ROLES = frozenset({Role.VEHICLE})
 SINK_ROLES = STEP_ROLES - CHAIN_ROLES
-SINK_LAG_STEPS = 1
 GRACE_S = 0.3  # spin after the end so the last messages reach the bag
 # the summary's numbers that make the verdict: each must be finite and physically plausible
 VERDICT_NUMBERS = ("impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
