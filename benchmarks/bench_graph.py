@@ -28,6 +28,7 @@ from trainbridge_ros.model.system import build_system
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_core import train_overrides  # noqa: E402 - the benchmarks folder is no package
+from targets import state  # noqa: E402 - benchmarks/targets.py: the script's folder is on sys.path
 
 REPEATS = 3
 
@@ -91,6 +92,7 @@ def main(argv: list[str] | None = None) -> None:
             print(f"  {name}: graph, {mode:13s}  real-time factor {rtf:6.2f}: {ratio:.3f} of the monolithic "
                   f"solver (target >= {target:g}; each run {', '.join(f'{r[1]:.3f}' for r in runs[mode])}); "
                   f"bag {runs[mode][0][2] / 1e6:.2f} MB per simulated s")
+            state(f"graph {mode} on the {name}, >= {target:g} of the monolithic pace", f"{ratio:.3f}", ratio >= target)
         _, packed = graph_run("one_process", overrides, "zstd")
         print(f"  {name}: bag with monitor.bag_compression: zstd: {packed / 1e6:.2f} MB per simulated s")
     print(f"load average at the end {load_average()}")
