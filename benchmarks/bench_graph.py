@@ -79,6 +79,7 @@ def main(argv: list[str] | None = None) -> None:
         overrides = train_overrides(n_cars)
         # interleaved: a shared machine's load moves within a minute, so each graph run is set against the
         # monolithic run just before it, and the median is taken of those ratios
+        monolithic_rtf(overrides)  # untimed: a cold numba cache compiles here, not inside the first timed run
         monos, runs = [], {mode: [] for mode in TARGETS}
         for _ in range(REPEATS):
             monos.append(monolithic_rtf(overrides))
