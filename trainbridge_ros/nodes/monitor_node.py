@@ -106,8 +106,8 @@ class MonitorNode(Participant):
         self.seen: dict[int, set[str]] = {}
         every = sc["gauges.output_every"]  # the gauges' rate, as strain_gauge_node counts its deflections
         self.strain_due = {ns for i, ns in enumerate(self.stamps) if (i + 1) % every == 0}
-        # my answer stands for the gauges' on those steps: if their strain does not come, say so, since sim_node
-        # can only name both of us
+        # the monitor's answer stands for the gauges' on those steps: if their strain does not come, it says so
+        # (sim_node, missing the answer, can only name both)
         self.awaiting_strain: tuple[int, float] | None = None  # (stamp, since when [s, monotonic])
         self.create_timer(STRAIN_WAIT_S, self._report_missing_strain, clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.count = 0

@@ -333,8 +333,10 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
                   f"in {len(blocks)} coupling steps, mode {graph.mode}, run {sim.run_id}")
     pace = Pace(sc["sim.real_time_factor"])
     stamps = step_end_stamps(system, sc["coupling.substeps"])
-    labels = [f"step {i} (t = {ns / 1e9:.4f} s)" for i, ns in enumerate(stamps)]
     every = sc["gauges.output_every"]
+
+    def label(j: int) -> str:
+        return f"step {j} (t = {stamps[j] / 1e9:.4f} s)"
 
     def sinks_of(j: int) -> frozenset[Role]:
         """The gauges answer step j themselves unless they publish its strain (strain_gauge_node's count)."""
@@ -350,9 +352,9 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
         train, sinks = index - ORDERS_AHEAD, index - ORDERS_AHEAD - SINK_LAG_STEPS
         due_now = {}
         if train >= 0:
-            due_now[(AckKind.STEP, stamps[train])] = (CHAIN_ROLES, labels[train])
+            due_now[(AckKind.STEP, stamps[train])] = (CHAIN_ROLES, label(train))
         if sinks >= 0:
-            due_now[(AckKind.STEP, stamps[sinks])] = (sinks_of(sinks), labels[sinks])
+            due_now[(AckKind.STEP, stamps[sinks])] = (sinks_of(sinks), label(sinks))
         graph.wait_acks(due_now, timeout)
         if sinks >= 0:
             sim.acks.pop((AckKind.STEP, stamps[sinks]))  # every role due has answered it
@@ -371,7 +373,7 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
     # the steps still unanswered: every role due on each
     last = range(max(0, len(blocks) - ORDERS_AHEAD - SINK_LAG_STEPS), len(blocks))
     graph.wait_acks({(AckKind.STEP, stamps[j]): (sinks_of(j) | (CHAIN_ROLES if j >= len(blocks) - ORDERS_AHEAD
-                                                                else frozenset()), labels[j]) for j in last}, timeout)
+                                                                else frozenset()), label(j)) for j in last}, timeout)
     for j in last:
         sim.acks.pop((AckKind.STEP, stamps[j]))
     wall = time.monotonic() - pace.t0
