@@ -3,6 +3,8 @@
 No graph runs: each node's callback is called directly and its publishers are replaced by recorders.
 """
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import rclpy
@@ -55,7 +57,7 @@ def record(pub) -> list:
 
 
 def listen(node, pub) -> None:
-    """A DDS reader on the publisher's topic: a volatile output goes to DDS only while one is matched."""
+    """A DDS reader on the publisher's topic: a message goes to DDS only while one is matched."""
     node.create_subscription(JointState, pub.topic_name, lambda msg: None, topics.OUTPUT)
     assert pub.get_subscription_count() == 1  # matched within one process at once
 
@@ -75,7 +77,7 @@ def test_strain_gauge_node_publishes_strain_of_one_deflection(ros, scenario, sys
         assert len(strain) == 1 and list(strain[0].name) == list(scenario["gauges.names"])
         assert m.ns_of(strain[0].header.stamp) == ns
         assert strain[0].position[0] > 0  # sagging: tension below the neutral axis at midspan
-        assert [m.ack_of(a, "t") for a in acks] == [m.Ack(RUN, m.Role.STRAIN_GAUGE, m.AckKind.STEP, ns)]
+        assert acks == []  # the strain is the answer: the monitor acknowledges the step once it has recorded it
         with pytest.raises(m.ProtocolError, match=r"bridge/deflection: a message stamped 0\.0040 s where this run "
                                                   r"expects 0\.0080 s; publishers on /bridge/deflection"):
             node.on_deflection(m.deflection_msg(ns, [f"d{i}" for i in range(n)], d))  # the same step twice
@@ -87,6 +89,7 @@ def test_vehicle_node_answers_a_step_and_ignores_another_runs(ros, scenario, sys
     node = VehicleNode(scenario, system, RUN)
     try:
         interface, acks = record(node.interface_pub), record(node.ack_pub)
+        listen(node, node.interface_pub)  # the bridge, in its process
         k, nw = scenario["coupling.substeps"], system.vehicle.n_wheels
         node.on_step(m.step_msg(m.Step(RUN + 1, 0, k, 4_000_000)))  # another twin's order
         assert interface == [] and node.ignored == 1
@@ -94,8 +97,11 @@ def test_vehicle_node_answers_a_step_and_ignores_another_runs(ros, scenario, sys
         c = m.coupling_of(interface[0], "t", (k, nw))
         assert (c.run_id, c.index, c.ns) == (RUN, 0, 4_000_000)
         assert np.all(c.matrix > 0)  # the wheels stand on the sagging rail under their static loads
-        with pytest.raises(m.ProtocolError, match="step 1 ordered while step 0 still awaits its contact forces"):
-            node.on_step(m.step_msg(m.Step(RUN, 1, k, 8_000_000)))
+        node.on_step(m.step_msg(m.Step(RUN, 1, k, 8_000_000)))  # sim_node orders ahead: held until step 0 is done
+        assert len(interface) == 1 and len(node.orders) == 1
+        with pytest.raises(m.ProtocolError, match=r"step 2 ordered while 2 older ones await their contact forces "
+                                                  r"\(sim_node orders at most 2 ahead\)"):
+            node.on_step(m.step_msg(m.Step(RUN, 2, k, 12_000_000)))
         with pytest.raises(m.ProtocolError, match=r"_coupling/contact: a 40 x 3 matrix .* expects k x 8"):
             node.on_contact(m.coupling_msg(m.Coupling(RUN, 0, 4_000_000, np.zeros((k, 3)))))
         x = system.wheel_x((1 + np.arange(k)) * system.dt)
@@ -103,6 +109,11 @@ def test_vehicle_node_answers_a_step_and_ignores_another_runs(ros, scenario, sys
         with pytest.raises(m.ProtocolError, match="wheel positions of step 0 differ from this scenario's by 0.01 m"):
             node.on_contact(m.coupling_msg(m.Coupling(RUN, 0, 4_000_000, shifted)))
         assert acks == []
+        held = np.hstack([x, np.tile(system.vehicle.static_loads, (k, 1))])
+        node.on_contact(m.coupling_msg(m.Coupling(RUN, 0, 4_000_000, held)))
+        # the answer, then at once the free response of the order held
+        assert [m.ack_of(a, "t").ns for a in acks] == [4_000_000]
+        assert [m.coupling_of(i, "t", (k, nw)).index for i in interface] == [0, 1] and node.pending == (1, k)
     finally:
         node.destroy_node()
 
@@ -113,6 +124,7 @@ def test_bridge_node_answers_the_free_response_with_forces_and_the_deck(ros, sce
     try:
         contact, deflection, acks = record(node.contact_pub), record(node.deflection_pub), record(node.ack_pub)
         listen(node, node.deflection_pub)
+        listen(node, node.contact_pub)  # the train, in its process
         k, nw = scenario["coupling.substeps"], system.vehicle.n_wheels
         free = vehicle.interface(k)
         node.on_interface(m.coupling_msg(m.Coupling(RUN + 1, 0, 4_000_000, free)))  # another twin's
@@ -127,7 +139,7 @@ def test_bridge_node_answers_the_free_response_with_forces_and_the_deck(ros, sce
         assert np.max(np.abs(c.matrix[:, nw:] - out["p"])) < 1e-9 * system.vehicle.static_loads.max()
         assert np.max(np.abs(m.deflection_of(deflection[0], "t", len(system.structure.deck_x)).position
                              - out["deck"][-1])) < 1e-12
-        assert len(deflection) == 1 and [m.ack_of(a, "t").ns for a in acks] == [4_000_000]
+        assert len(deflection) == 1 and acks == []  # the train's acknowledgement stands for the bridge's
         with pytest.raises(m.ProtocolError, match=r"_coupling/interface: step 1 with 7 sub-steps where this run's "
                                                   r"has 40; publishers on /_coupling/interface"):
             node.on_interface(m.coupling_msg(m.Coupling(RUN, 1, 8_000_000, free[:7])))
@@ -150,17 +162,19 @@ def test_nodes_of_one_process_exchange_a_coupling_step_by_call_and_still_publish
         intra.publish(step_topic, m.step_msg(m.Step(RUN, 0, k, 4_000_000)))
         assert intra.run_pending() and not intra.pending
         # the chain ran in publication order: order -> free response -> forces and deck -> train and gauges
-        assert [(a.role, a.ns) for a in acks] == [(m.Role.BRIDGE, 4_000_000), (m.Role.VEHICLE, 4_000_000),
-                                                  (m.Role.STRAIN_GAUGE, 4_000_000)]
-        # the protocol messages still went out on DDS (transient-local: their history is for late readers); the
-        # volatile outputs only go to DDS while a DDS reader is matched, and none is
+        assert [(a.role, a.ns) for a in acks] == [(m.Role.VEHICLE, 4_000_000)]  # the bridge's and gauges' implied
+        # a message goes to DDS only while a DDS reader is matched, and none is: the outputs' readers come and
+        # go, and the protocol's history is for participants in other processes, which there are none of
         assert {name: len(sent) for name, sent in published.items()} == {
-            "interface_pub": 1, "contact_pub": 1, "deflection_pub": 0, "strain_pub": 0}
+            "interface_pub": 0, "contact_pub": 0, "deflection_pub": 0, "strain_pub": 0}
         assert vehicle.part.step == bridge.part.step == k and vehicle.pending is None
         assert not intra.run_pending()
         listen(gauges, bridge.deflection_pub)
+        listen(gauges, bridge.contact_pub)  # `ros2 topic echo --include-hidden-topics /_coupling/contact`
         intra.publish(step_topic, m.step_msg(m.Step(RUN, 1, k, 8_000_000)))
-        assert intra.run_pending() and len(published["deflection_pub"]) == 1  # an outside reader gets every one
+        assert intra.run_pending()  # an outside reader gets every one from then on
+        assert {name: len(sent) for name, sent in published.items()} == {
+            "interface_pub": 0, "contact_pub": 1, "deflection_pub": 1, "strain_pub": 0}
     finally:
         for node in nodes:
             node.destroy_node()
@@ -253,6 +267,33 @@ def test_pace_holds_sim_time_to_wall_time():
     assert paced.due(2.0) == pytest.approx(paced.t0 + 4.0)
     assert free.due(2.0) == free.t0
     assert "(requested 0.5)" in paced.describe(1.0) and "(requested as fast as possible)" in free.describe(1.0)
+
+
+def test_a_missing_answer_names_every_role_it_stands_for():
+    from trainbridge_ros.nodes.sim_node import Graph
+
+    class Waiting:  # Graph.wait_acks against sim_node's acknowledgements so far, reporting instead of spinning
+        sim = SimpleNamespace(acks={(m.AckKind.STEP, 4_000_000): {m.Role.VEHICLE}})
+
+        def spin_until(self, done, timeout, what):
+            self.done, self.what = done(), what()
+
+    graph = Waiting()
+    mon, veh, gauges = frozenset({m.Role.MONITOR}), frozenset({m.Role.VEHICLE}), frozenset({m.Role.STRAIN_GAUGE})
+    Graph.wait_acks(graph, {(m.AckKind.STEP, 4_000_000): (mon, "step 0"),  # a step with strain: both named
+                            (m.AckKind.STEP, 8_000_000): (veh, "step 1")}, 2.0)
+    assert not graph.done
+    assert graph.what == ("participant(s) monitor_node, strain_gauge_node did not answer step 0; participant(s) "
+                          "bridge_node, vehicle_node did not answer step 1 within 2 s")
+    # a step without strain: the gauges answer it themselves, so the monitor's answer stands only for itself
+    Graph.wait_acks(graph, {(m.AckKind.STEP, 4_000_000): (mon | gauges | veh, "step 0")}, 2.0)
+    assert graph.what == "participant(s) monitor_node, strain_gauge_node did not answer step 0 within 2 s"
+    graph.sim.acks[(m.AckKind.STEP, 4_000_000)] |= {m.Role.STRAIN_GAUGE}
+    Graph.wait_acks(graph, {(m.AckKind.STEP, 4_000_000): (mon | gauges | veh, "step 0")}, 2.0)
+    assert graph.what == "participant(s) monitor_node did not answer step 0 within 2 s"
+    graph.sim.acks[(m.AckKind.STEP, 4_000_000)] |= {m.Role.MONITOR}
+    Graph.wait_acks(graph, {(m.AckKind.STEP, 4_000_000): (mon | gauges | veh, "step 0")}, 2.0)
+    assert graph.done
 
 
 def test_log_info_logs_with_the_callers_name(ros, capfd):

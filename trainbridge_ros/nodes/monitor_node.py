@@ -9,6 +9,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import TwistStamped
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.publisher import Publisher
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
@@ -25,6 +27,8 @@ from .bag_recorder import BagRecorder, header_stamp_ns, offered_qos
 from .diagnostics import ERROR, OK, WARN, FunctionDiagnosticTask, Updater, summarize
 from .intra_process import publish, topic_name
 from .messages import (
+    ORDERS_AHEAD,
+    SINK_LAG_STEPS,
     Role,
     coupling_of,
     deck_acceleration_of,
@@ -66,10 +70,15 @@ OWN_OUTPUTS = {topics.FACTORS, topics.MONITOR_DECK_ACCELERATION, topics.DIAGNOST
 DECK_ACCELERATION_NAMES = ["peak_ms2", "current_ms2"]  # monitor/deck_acceleration: in the modes up to the cut-off
 FACTOR_NAMES = ["impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
                 "max_wheel_load_n", "min_wheel_load_n"]
-# what a coupling step needs before its acknowledgement
-STEP_TOPICS = {topics.CONTACT, topics.DEFLECTION_PEAK, topics.DECK_ACCELERATION}
+# what a coupling step's metrics and status take: all from the bridge, in order, so a status of step N holds
+# the data up to N exactly, whatever else has come
+METRIC_TOPICS = {topics.CONTACT, topics.DEFLECTION_PEAK, topics.DECK_ACCELERATION}
+# what the step's acknowledgement waits for besides (and the strain, on the steps the gauges publish one):
+# then every message of the graph stamped up to that step is in
+STEP_TOPICS = METRIC_TOPICS | {topics.STEP}
 PACE_TASK = "real-time pace"
-RELEASE_LAG_STEPS = 2  # a message of step N can still arrive while step N + 1 runs; hold the bag that long
+STRAIN_WAIT_S = 1.0  # how long a step may wait for its strain alone before the monitor says so
+RELEASE_LAG_STEPS = ORDERS_AHEAD + SINK_LAG_STEPS - 1  # see take(): the bag is held that many steps
 
 
 class MonitorNode(Participant):
@@ -95,6 +104,12 @@ class MonitorNode(Participant):
         self.every = sc["monitor.publish_every"]
         self.lag_ns = RELEASE_LAG_STEPS * sc["coupling.substeps"] * round(system.dt * 1e9)
         self.seen: dict[int, set[str]] = {}
+        every = sc["gauges.output_every"]  # the gauges' rate, as strain_gauge_node counts its deflections
+        self.strain_due = {ns for i, ns in enumerate(self.stamps) if (i + 1) % every == 0}
+        # the monitor's answer stands for the gauges' on those steps: if their strain does not come, it says so
+        # (sim_node, missing the answer, can only name both)
+        self.awaiting_strain: tuple[int, float] | None = None  # (stamp, since when [s, monotonic])
+        self.create_timer(STRAIN_WAIT_S, self._report_missing_strain, clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.count = 0
         self.wall_start: float | None = None
         self.last_ns = 0
@@ -168,6 +183,8 @@ class MonitorNode(Participant):
             self.bag.add(name, data)
             nw = self.n_wheels
             self.metrics.add_loads(contact.matrix[:, :nw], contact.matrix[:, nw:])
+            # sim_node ordered step N once this monitor had answered step N - ORDERS_AHEAD - SINK_LAG_STEPS, i.e.
+            # had every message of it: what is stamped before RELEASE_LAG_STEPS steps back is all in
             self.bag.release(contact.ns - self.lag_ns)
             self._stop_if_bag_failed()
             self._arrived(contact.ns, topic)
@@ -191,23 +208,42 @@ class MonitorNode(Participant):
             run = (self.decode(coupling_of, msg, topic, (None, self.n_wheels)) if topic == topics.INTERFACE
                    else self.decode(RUN_TAGGED[topic], msg, topic)).run_id
             if self.ours(run):
-                self.bag.add(name, data)
+                ns = self.bag.add(name, data)
+                if topic == topics.STEP and ns is not None:
+                    self._arrived(ns, topic)
         else:
-            self.bag.add(name, data)
+            ns = self.bag.add(name, data)
+            if topic == topics.STRAIN and ns in self.strain_due:
+                self._arrived(ns, topic)
 
     def _arrived(self, ns: int, topic: str) -> None:
         got = self.seen.setdefault(ns, set())
         got.add(topic)
-        if got >= STEP_TOPICS:
-            del self.seen[ns]
+        if topic in METRIC_TOPICS and got >= METRIC_TOPICS:  # once per step: its metrics are in
             self.count += 1
             self.last_ns = ns
             if self.wall_start is None:
                 self.wall_start = time.monotonic()
             if self.count % self.every == 0:
                 self.publish_status(ns)
-            if not self.failure:
-                self.ack(ns)
+        if not got >= STEP_TOPICS:
+            return
+        if topics.STRAIN not in got and ns in self.strain_due:
+            if self.awaiting_strain is None:
+                self.awaiting_strain = (ns, time.monotonic())
+            return
+        del self.seen[ns]
+        if self.awaiting_strain is not None and self.awaiting_strain[0] == ns:
+            self.awaiting_strain = None
+        if not self.failure:
+            self.ack(ns)
+
+    def _report_missing_strain(self) -> None:
+        if self.awaiting_strain is not None and time.monotonic() - self.awaiting_strain[1] >= STRAIN_WAIT_S:
+            ns, _ = self.awaiting_strain
+            self.get_logger().warning(f"step ending at t = {ns / 1e9:.4f} s: all in but {self.full(topics.STRAIN)}; "
+                                      f"waiting for strain_gauge_node ({self.publishers_on(topics.STRAIN)})")
+            self.awaiting_strain = (ns, math.inf)  # once per step
 
     def _stop_if_bag_failed(self) -> None:
         if self.bag.error and not self.failure:

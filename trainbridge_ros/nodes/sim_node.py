@@ -35,7 +35,9 @@ from . import topics
 from .bridge_node import BridgeNode
 from .intra_process import IntraProcess, local_subscribers, publish
 from .messages import (
+    ORDERS_AHEAD,
     RUN_ID_MAX,
+    SINK_LAG_STEPS,
     Ack,
     AckKind,
     Announcement,
@@ -55,7 +57,7 @@ from .messages import (
 )
 from .monitor_node import MonitorNode
 from .params import as_json, check_same_scenario, declare_scenario
-from .participant import RUN_ID, Participant, decode, publishers_on
+from .participant import RUN_ID, Participant, decode, publishers_on, step_end_stamps
 from .runtime import (
     EXIT_CONFIG,
     EXIT_FAILED,
@@ -79,6 +81,15 @@ from .vehicle_node import VehicleNode
 
 PARTICIPANTS: dict[Role, type[Participant]] = {Role.BRIDGE: BridgeNode, Role.VEHICLE: VehicleNode,
                                                Role.STRAIN_GAUGE: StrainGaugeNode, Role.MONITOR: MonitorNode}
+# who acknowledges a coupling step: the train's answer follows the bridge's contact forces, so it stands for
+# the bridge's; the monitor answers once it has the step's strain, so on a step the gauges publish one it
+# stands for theirs (one delivery less per step each); every role acknowledges the end
+STEP_ROLES = frozenset({Role.VEHICLE, Role.STRAIN_GAUGE, Role.MONITOR})
+IMPLIED = {Role.VEHICLE: Role.BRIDGE, Role.MONITOR: Role.STRAIN_GAUGE}  # role -> the role its answer can stand for
+# step N + ORDERS_AHEAD is ordered once the train has answered step N and the gauges and the monitor step
+# N - SINK_LAG_STEPS (messages.py)
+CHAIN_ROLES = frozenset({Role.VEHICLE})
+SINK_ROLES = STEP_ROLES - CHAIN_ROLES
 GRACE_S = 0.3  # spin after the end so the last messages reach the bag
 # the summary's numbers that make the verdict: each must be finite and physically plausible
 VERDICT_NUMBERS = ("impact_factor", "dynamic_factor", "unloading_rate", "max_deflection_m", "static_deflection_m",
@@ -251,15 +262,25 @@ class Graph:
                               "ready handshake")
         sim.check_alone()
 
-    def wait_acks(self, key: tuple[AckKind, int], timeout: float, label: str) -> None:
+    def wait_acks(self, wanted: dict[tuple[AckKind, int], tuple[frozenset[Role], str]], timeout: float) -> None:
+        """Until each key (kind, stamp) has been acknowledged by its roles (the label says what it is, for the
+        error). A missing acknowledgement that stands for another role names both."""
         acks = self.sim.acks
 
-        def missing() -> str:
-            lost = sorted(r.label for r in set(PARTICIPANTS) - acks.get(key, set()))
-            return f"participant(s) {', '.join(lost)} did not answer {label} within {timeout:g} s"
+        def done() -> bool:
+            return all(roles <= acks.get(key, set()) for key, (roles, _) in wanted.items())
 
-        self.spin_until(lambda: len(acks.get(key, ())) == len(PARTICIPANTS), timeout, missing)
-        acks.pop(key, None)
+        def missing() -> str:
+            parts = []
+            for key, (roles, label) in wanted.items():
+                lost = roles - acks.get(key, set())
+                names = sorted({r.label for r in lost}
+                               | {IMPLIED[r].label for r in lost if r in IMPLIED and IMPLIED[r] not in roles})
+                if names:
+                    parts.append(f"participant(s) {', '.join(names)} did not answer {label}")
+            return f"{'; '.join(parts)} within {timeout:g} s"
+
+        self.spin_until(done, timeout, missing)
 
     def close(self) -> None:
         """Stop the children, then tear down as ros2/examples composed.py; repair a bag a dead monitor left."""
@@ -311,29 +332,54 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
     log_info(log, f"{sc['scenario.name']} at {sc['train.speed_kmh']:g} km/h: {system.n_steps} steps of {system.dt:g} s "
                   f"in {len(blocks)} coupling steps, mode {graph.mode}, run {sim.run_id}")
     pace = Pace(sc["sim.real_time_factor"])
+    stamps = step_end_stamps(system, sc["coupling.substeps"])
+    every = sc["gauges.output_every"]
+
+    def label(j: int) -> str:
+        return f"step {j} (t = {stamps[j] / 1e9:.4f} s)"
+
+    def sinks_of(j: int) -> frozenset[Role]:
+        """The gauges answer step j themselves unless they publish its strain (strain_gauge_node's count)."""
+        return SINK_ROLES - {Role.STRAIN_GAUGE} if (j + 1) % every == 0 else SINK_ROLES
+
     step, next_report = 0, 0.1
     for index, n in enumerate(blocks):
-        end_ns = (step + n) * sim.dt_ns
+        end_ns = stamps[index]
         if pace.factor > 0:
             due = pace.due(step * system.dt)
             graph.spin_until(lambda due=due: time.monotonic() >= due, timeout, lambda: "")
+        # before step i: the train has answered step i - ORDERS_AHEAD, the sinks step i - ORDERS_AHEAD - SINK_LAG_STEPS
+        train, sinks = index - ORDERS_AHEAD, index - ORDERS_AHEAD - SINK_LAG_STEPS
+        due_now = {}
+        if train >= 0:
+            due_now[(AckKind.STEP, stamps[train])] = (CHAIN_ROLES, label(train))
+        if sinks >= 0:
+            due_now[(AckKind.STEP, stamps[sinks])] = (sinks_of(sinks), label(sinks))
+        graph.wait_acks(due_now, timeout)
+        if sinks >= 0:
+            sim.acks.pop((AckKind.STEP, stamps[sinks]))  # every role due has answered it
         clock, order = Clock(clock=stamp(end_ns)), step_msg(Step(sim.run_id, index, n, end_ns))
         publish(graph.intra, sim.clock_pub, clock)  # first: no message of the step is ahead of it
         publish(graph.intra, sim.step_pub, order)
         if graph.intra is None:  # a monitor in another process: one delivery instead of two
             sim.record_pub.publish(record_msg(end_ns, {topics.CLOCK: clock_cdr(clock),
                                                        topics.STEP: joint_state_cdr(order)}))
-        graph.wait_acks((AckKind.STEP, end_ns), timeout, f"step {index} (t = {end_ns / 1e9:.4f} s)")
         step += n
         if step / system.n_steps >= next_report:
             t = step * system.dt
             log_info(log, f"{100 * step / system.n_steps:3.0f} %  t = {t:.3f} s  {pace.describe(t)}")
             sim.check_alone()
             next_report += 0.1
+    # the steps still unanswered: every role due on each
+    last = range(max(0, len(blocks) - ORDERS_AHEAD - SINK_LAG_STEPS), len(blocks))
+    graph.wait_acks({(AckKind.STEP, stamps[j]): (sinks_of(j) | (CHAIN_ROLES if j >= len(blocks) - ORDERS_AHEAD
+                                                                else frozenset()), label(j)) for j in last}, timeout)
+    for j in last:
+        sim.acks.pop((AckKind.STEP, stamps[j]))
     wall = time.monotonic() - pace.t0
     end_ns = step * sim.dt_ns
     sim.end_pub.publish(end_msg(End(sim.run_id, end_ns)))
-    graph.wait_acks((AckKind.END, end_ns), timeout, "the end of the run")
+    graph.wait_acks({(AckKind.END, end_ns): (frozenset(PARTICIPANTS), "the end of the run")}, timeout)
     graph.spin_until(lambda: sim.summary is not None, timeout, lambda: "monitor_node published no summary")
     deadline = time.monotonic() + GRACE_S
     graph.spin_until(lambda: time.monotonic() > deadline, GRACE_S + 1, lambda: "")
