@@ -68,7 +68,10 @@ def test_recorder_skips_stamps_before_time_zero_and_the_bag_stays_readable(tmp_p
 
 
 def test_graph_with_a_negative_offset_replay_records_a_readable_bag(tmp_path, synthetic_bag):
-    """The crash of the issue: replay at -0.5 s beside a sim run; the run ends 0 and its bag is complete."""
+    """The crash of the issue: replay at -0.5 s beside a sim run; the run ends 0 and its bag is complete. The run
+    is paced at real time, as beside a replay it must be (README): unpaced, the pass (0.5 s of wall time) ended
+    before the monitor had discovered the replay's publisher in 2 of 3 runs at load 3, recording no measured
+    strain."""
     replay = subprocess.Popen([sys.executable, "-m", "trainbridge_ros.nodes.replay_node", "--ros-args", "-p",
                                f"bag:={synthetic_bag}", "-p", "time_offset_s:=-0.5"], env=ros_env(),
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -77,7 +80,7 @@ def test_graph_with_a_negative_offset_replay_records_a_readable_bag(tmp_path, sy
         # its publisher exists before sim_node starts, so the monitor matches it while the model builds: a pass
         # in one process can otherwise end before discovery does
         assert "replaying" in replay.stderr.readline()
-        code, _, err = run_sim(tmp_path, "train.speed_kmh:=300.0")
+        code, _, err = run_sim(tmp_path, "train.speed_kmh:=150.0", "sim.real_time_factor:=1.0")
     finally:
         replay.terminate()
         replay.communicate(timeout=30)
