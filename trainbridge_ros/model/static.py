@@ -104,7 +104,7 @@ def shared_grids(offsets: np.ndarray, step: float, tol: float) -> list[tuple[flo
     return classes
 
 
-NEAR_PEAK = 0.05  # elements next to a node within this fraction of the peak node's value are read between nodes
+NEAR_PEAK = 0.02  # elements next to a node within this fraction of the peak node's value are read between nodes
 
 
 def static_reference(system: System, step: float) -> dict[str, np.ndarray | float]:
@@ -119,7 +119,8 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
     dofs = st.deck_w_dofs
     E = np.zeros((st.n_dof, len(dofs)))
     E[dofs[dofs >= 0], np.flatnonzero(dofs >= 0)] = 1.0
-    envelope = deflection_envelopes(system, E, step)
+    lu = spla.splu(sp.csc_matrix(st.K))  # one factor for both sets of points
+    envelope = deflection_envelopes(system, lu, E, step)
     points = deck_points(st)
     near = np.flatnonzero(envelope >= (1.0 - NEAR_PEAK) * envelope.max())
     elements = np.union1d(near[near > 0] - 1, near[near < len(envelope) - 1])  # element k joins nodes k, k + 1
@@ -130,14 +131,14 @@ def static_reference(system: System, step: float) -> dict[str, np.ndarray | floa
         E = np.zeros((st.n_dof + 1, len(between)))
         gd = points.global_dofs(st.node_dofs[st.deck_nodes])[between]
         np.add.at(E, (np.where(gd >= 0, gd, st.n_dof), np.arange(len(between))[:, None]), points.shape[between])
-        values = np.concatenate([envelope, deflection_envelopes(system, E[:-1], step)])
+        values = np.concatenate([envelope, deflection_envelopes(system, lu, E[:-1], step)])
     best = int(np.argmax(values))
     return {"envelope": envelope, "max": float(values[best]), "x": float(points.x[candidates[best]])}
 
 
-def deflection_envelopes(system: System, E: np.ndarray, step: float) -> np.ndarray:
+def deflection_envelopes(system: System, lu: spla.SuperLU, E: np.ndarray, step: float) -> np.ndarray:
     """Largest static deflection of each column of E (n_dof, n_cols: a unit load's nodal vector at a deck point)
-    with the train standing at every position along its path, step apart.
+    with the train standing at every position along its path, step apart (lu: the factor of K).
 
     By reciprocity the deflection at the point of column c under the train is sum_w P_w I_c(x_w), with the
     influence line I_c(x) = N(x) K^-1 e_c: one solve per column, then every wheel only over the
@@ -150,7 +151,7 @@ def deflection_envelopes(system: System, E: np.ndarray, step: float) -> np.ndarr
     st, veh = system.structure, system.vehicle
     x_lead = np.arange(st.bridge_start, st.bridge_end + veh.length + step, step)
     n_cols = E.shape[1]
-    Z = np.vstack([spla.splu(sp.csc_matrix(st.K)).solve(E), np.zeros((1, n_cols))])  # last row: constrained
+    Z = np.vstack([lu.solve(E), np.zeros((1, n_cols))])  # last row: constrained
     run_w = st.run_dofs[:, 0]
     reach = np.abs(Z[np.where(run_w >= 0, run_w, -1)]).max(axis=1)
     inside = np.flatnonzero(reach > INFLUENCE_TOL * reach.max())
