@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import statistics
 import subprocess
 import sys
@@ -243,15 +242,18 @@ def paper_case() -> None:
 
 
 def memory_50_cars() -> None:
-    """Peak RSS of a whole 50-car pass in a child process, history kept every 10th step."""
+    """Peak RSS of a whole 50-car pass in a child process, history kept every 10th step: the child's own, taken
+    in it (RUSAGE_CHILDREN in this process is the largest of every child waited for, and a child that finds
+    numba's cache stale compiles the core first: 448 MB reported once for this pass's 272)."""
     here = str(Path(__file__).parent)
-    code = (f"from trainbridge_ros import api; import sys; sys.path.insert(0, {here!r}); import bench_core as b; "
-            "ov = b.train_overrides(50, b.RAIL_ELEMENTS_PER_BAY); ov['solver.record_every'] = 10; "
-            "r = api.run(api.load('single_span', ov)); print(r.metrics['impact_factor'], len(r.t))")
+    code = (f"from trainbridge_ros import api; import resource, sys; sys.path.insert(0, {here!r}); "
+            "import bench_core as b; ov = b.train_overrides(50, b.RAIL_ELEMENTS_PER_BAY); "
+            "ov['solver.record_every'] = 10; r = api.run(api.load('single_span', ov)); "
+            "print(r.metrics['impact_factor'], len(r.t), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     wall = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    rss = float(out[2]) / 1024
     print(f"50-car pass, history every 10th step ({out[1]} rows), metrics on every step: {wall:.0f} s wall, "
           f"peak RSS {rss:.0f} MB (target <= 500)")
 
@@ -276,7 +278,7 @@ def sweep() -> None:
 
 
 def main() -> None:
-    memory_50_cars()  # first: the only child so far, so RUSAGE_CHILDREN is its peak
+    memory_50_cars()
     scaling()
     paper_case()
     sweep()
