@@ -136,12 +136,28 @@ def test_resume_refuses_a_store_of_another_run(tmp_path):
         CaseStore(tmp_path).open(["x"], COLUMNS, {"tool": "other"}, resume=True)
 
 
+class NotedProgress:
+    """A progress callable that keeps the runner's notes (tools/progress.Progress prints them)."""
+
+    def __init__(self) -> None:
+        self.notes: list[str] = []
+
+    def __call__(self, done: float, total: int) -> None:
+        pass
+
+    def note(self, text: str) -> None:
+        self.notes.append(text)
+
+
 def test_local_pool_isolates_a_dying_worker_and_pins_blas(tmp_path):
     store = open_store(tmp_path)
     before = {k: os.environ.get(k) for k in BLAS_THREAD_VARS}
+    progress = NotedProgress()
     with LocalPool(2) as pool:
-        outcome = run_cases(toy_cases([1, 4, 5, 6], die=True), square, store, pool)
+        outcome = run_cases(toy_cases([1, 4, 5, 6], die=True), square, store, pool, progress=progress)
     assert [r["x"] for r in outcome.rows] == [1, 5, 6]
+    # the death is said, not only survived (an OOM kill would otherwise go unseen): at least once, naming the rerun
+    assert progress.notes and all("a worker process died" in n for n in progress.notes), progress.notes
     assert [r["x"] for r in outcome.failed] == [4] and "WorkerDiedError" in outcome.failed[0]["error"]
     assert all(r["blas_threads"] == 1 for r in outcome.rows)
     assert all(r["pid"] != os.getpid() for r in outcome.rows)

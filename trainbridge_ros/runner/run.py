@@ -184,6 +184,10 @@ def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, p
                 for fut in wait(list(in_flight)).done:  # the rest of a broken pool fails at once
                     settle(fut)
                 pool.recover()
+                if hasattr(progress, "note"):  # a worker killed (by the OOM killer, say) is said, not only survived
+                    progress.note(f"a worker process died; the {len(suspects)} case(s) it may have been running "
+                                  "run again, one at a time (a case that kills its worker alone is stored as "
+                                  "failed)" if suspects else "a worker process died; it is replaced")
     finally:
         if folder is not None:
             folder.close()

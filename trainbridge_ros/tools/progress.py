@@ -54,3 +54,9 @@ class Progress:
         line = f"{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {count} {clock(elapsed)}{eta}"
         sys.stderr.write(("\r\x1b[K" if self.tty else "") + line + ("" if self.tty and done < total else "\n"))
         sys.stderr.flush()
+
+    def note(self, text: str) -> None:
+        """A line of its own beside the progress (the runner's word that a worker died), then the bar again."""
+        sys.stderr.write(("\r\x1b[K" if self.tty else "") + f"{self.label}: {text}\n")
+        sys.stderr.flush()
+        self.last_done = -1.0  # redraw at the next call
