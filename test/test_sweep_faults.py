@@ -175,3 +175,30 @@ def test_unreachable_scheduler_exits_2_before_touching_the_folder(tmp_path, caps
     code, err = run_main(["--speeds", "200,300", "--out", str(tmp_path), "--scheduler", "notanaddress"], capsys)
     assert code == ExitCode.BAD_INPUT and "Dask scheduler 'notanaddress' not reachable" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_at_the_figures_leaves_no_half_file_and_resume_writes_them(tmp_path, capsys, monkeypatch):
+    """Tried on a 96 kB tmpfs: the figures failed after every speed was stored, and a truncated PNG was left with
+    only '[Errno 28] No space left on device'. Now no file is half-written, the error names the file, and the
+    same command with --resume writes the outputs from the stored speeds without running one."""
+    import errno
+
+    from matplotlib.figure import Figure
+
+    real_savefig = Figure.savefig
+
+    def full_disk(self, fname, *a, **kw):
+        fname.write(b"\x89PNG half")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    args = ["--speeds", "280,320", "--out", str(tmp_path), "--workers", "1", *FAST]
+    monkeypatch.setattr(Figure, "savefig", full_disk)
+    code, err = run_main(args, capsys)
+    assert code == ExitCode.FAILED and "No space left on device" in err and ".png" in err
+    assert "with --resume writes the outputs without running a case" in err
+    assert not list(tmp_path.glob("*.png")) and not list(tmp_path.glob(".*.tmp"))
+    monkeypatch.setattr(Figure, "savefig", real_savefig)
+    code, err = run_main([*args, "--resume"], capsys)
+    assert code == ExitCode.OK and "2 of 2 speeds taken from" in err
+    figures = list(tmp_path.glob("*.png"))
+    assert figures and all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in figures)

@@ -160,6 +160,7 @@ def refuse_to_discard(store: CaseStore, args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None, prog: str = "sweep") -> int:
     args = parser(prog).parse_args(argv)
+    stored = None  # the store, once every speed of a multi-speed sweep is in it
     try:
         overrides = history_overrides({k: v for item in args.set for k, v in item.items()}, Path(args.out))
         base = api.load(args.config, overrides)
@@ -178,12 +179,16 @@ def main(argv: list[str] | None = None, prog: str = "sweep") -> int:
             rows = run_many(base, cases, store, args)
             if rows is None:
                 return ExitCode.FAILED
+            stored = store
         write_outputs(base, rows, out, prog)
     except (ConfigError, FileNotFoundError, StoreError, SchedulerUnreachableError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return ExitCode.BAD_INPUT
     except (SolverError, OSError) as exc:  # OSError here: the disk filled or the folder went away mid-run
         print(f"{prog}: error: {exc}", file=sys.stderr)
+        if stored is not None:  # the outputs failed, not the cases: nothing needs to run again
+            print(f"{prog}: every speed is stored in {stored.csv_path}; once there is room, the same command with "
+                  "--resume writes the outputs without running a case", file=sys.stderr)
         return ExitCode.FAILED
     except KeyboardInterrupt:
         return ExitCode.INTERRUPTED
