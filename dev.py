@@ -15,6 +15,8 @@ import sys
 import venv
 from pathlib import Path
 
+from benchmarks.targets import PREFIX  # the line format the benchmarks state targets in
+
 ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
@@ -101,7 +103,6 @@ def main() -> int:
 
 BENCHMARKS = ("bench_core", "bench_paper_floor", "bench_memory", "bench_sweep", "bench_graph", "bench_study",
               "bench_assess")
-TARGET_PREFIX = "target: "  # benchmarks/targets.py writes these lines
 
 
 def bench() -> None:
@@ -113,8 +114,8 @@ def bench() -> None:
         with subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, text=True, bufsize=1) as proc:
             for line in proc.stdout:
                 print(line, end="", flush=True)
-                if line.startswith(TARGET_PREFIX):
-                    stated.append((name, line[len(TARGET_PREFIX):].rstrip()))
+                if line.startswith(PREFIX):
+                    stated.append((name, line[len(PREFIX):].rstrip()))
         if proc.returncode:
             raise subprocess.CalledProcessError(proc.returncode, cmd)
     print("\ntargets at a glance (each line from the benchmark named, against its baseline in the same run):")
