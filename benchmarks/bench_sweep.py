@@ -10,12 +10,20 @@ summary, plots), the time workers wait between one case and the next (the parent
 submits), and how long the first worker to finish waits for the last (idle at the end). Medians over
 REPEATS, with the load average of each run. Then a 2-worker local Dask cluster against the local pool on
 the same cases (each on a pool already started).
+
+The machine is shared, and what slows the 2-worker cases is time spent waiting for a CPU, not slower work
+(measured, docs/performance.md): each case's CPU time is the same on 1 and 2 workers, and its wall time
+beyond that is its wait on the kernel's run queue. So each run also prints how long its cases waited for a
+CPU (/proc/thread-self/schedstat) and how much CPU the machine's other processes took during it (/proc/stat
+less this command's processes), and each pair starts once the others leave the machine quiet (or after
+QUIET_WAIT_S, said so): a ratio is read against the others' share of its runs.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -26,6 +34,9 @@ from pathlib import Path
 from targets import state  # benchmarks/targets.py: the script's folder is on sys.path
 
 REPEATS = 3
+QUIET_CORES = 0.15  # a pair starts when the other processes use less than this many cores (over QUIET_WINDOW_S)
+QUIET_WINDOW_S = 2.0
+QUIET_WAIT_S = 120.0  # then it starts anyway, and says so
 TARGET = 1.8  # 2 workers against 1, wall time of the same command (issue 11)
 BENCH_DIR = Path(__file__).resolve().parent
 TIMES_VAR = "TRAINBRIDGE_BENCH_CASE_TIMES"  # folder where timed_metrics notes each case's start and end
@@ -38,13 +49,41 @@ SWEEPS = {
 }
 
 
+def busy_cpu_s() -> float:
+    """CPU seconds the whole machine has spent busy since boot (/proc/stat: every state but idle and iowait)."""
+    with open("/proc/stat") as f:
+        ticks = [int(v) for v in f.readline().split()[1:9]]
+    return (sum(ticks) - ticks[3] - ticks[4]) / os.sysconf("SC_CLK_TCK")
+
+
+def children_cpu_s() -> float:
+    """CPU seconds of this process's children that have been waited for (and of their waited-for children)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def run_queue_wait_s() -> float:
+    """Seconds this thread has waited on a run queue for a CPU (its schedstat's second field, in ns)."""
+    with open("/proc/thread-self/schedstat") as f:
+        return int(f.read().split()[1]) / 1e9
+
+
+def process_cpu_s(pid: int) -> float:
+    """CPU seconds of a live process itself, its children not counted (/proc/PID/stat utime + stime)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rpartition(")")[2].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def timed_metrics(case, progress=None):  # noqa: ANN001, ANN201 - the runner's worker signature
-    """scenario_metrics, noting the case's start and end (wall clock, pid) in a file of its own."""
+    """scenario_metrics, noting the case's start and end (wall clock, pid), its CPU time and its wait for a CPU,
+    and its process's parent's CPU so far (a forked worker's parent is the fork server) in a file of its own."""
     from trainbridge_ros.runner import scenario_metrics
 
-    start = time.time()
+    start, cpu, waited = time.time(), time.thread_time(), run_queue_wait_s()
     result = scenario_metrics(case, progress)
-    note = {"start": start, "end": time.time(), "pid": os.getpid()}
+    note = {"start": start, "end": time.time(), "pid": os.getpid(), "cpu": time.thread_time() - cpu,
+            "waited": run_queue_wait_s() - waited, "parent_cpu": process_cpu_s(os.getppid())}
     (Path(os.environ[TIMES_VAR]) / f"{case.id}.json").write_text(json.dumps(note))
     return result
 
@@ -70,48 +109,77 @@ def one_run(args: list[str], workers: int) -> dict[str, float]:
         cmd = [sys.executable, "-c", "import sys, bench_sweep; sys.exit(bench_sweep.child(sys.argv[1:]))",
                *args, "--out", str(Path(tmp) / "out"), "--workers", str(workers)]
         load = os.getloadavg()[0]
-        t0 = time.time()
-        proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
-        end = time.time()
+        busy, reaped, t0 = busy_cpu_s(), children_cpu_s(), time.time()
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _, stderr = proc.communicate()
+        end, busy, own = time.time(), busy_cpu_s() - busy, children_cpu_s() - reaped
         if proc.returncode != 0:
-            raise RuntimeError(f"sweep exited {proc.returncode}: {proc.stderr[-2000:]}")
+            raise RuntimeError(f"sweep exited {proc.returncode}: {stderr[-2000:]}")
         notes = [json.loads(p.read_text()) for p in times.iterdir()]
         rows = (Path(tmp) / "out" / "sweep.csv").read_text()
     first, last = min(n["start"] for n in notes), max(n["end"] for n in notes)
     by_worker = [sorted((n["start"], n["end"]) for n in notes if n["pid"] == pid) for pid in {n["pid"] for n in notes}]
     between = sum(b[0] - a[1] for spans in by_worker for a, b in zip(spans[:-1], spans[1:], strict=True))
+    # this command's CPU: its own process (with the cases of one worker), the forked workers' cases, their server
+    forked = [n for n in notes if n["pid"] != proc.pid]
+    ours = own + sum(n["cpu"] for n in forked) + max((n["parent_cpu"] for n in forked), default=0.0)
     return {"wall": end - t0, "before": first - t0, "cases": last - first, "after": end - last,
             "idle_at_end": last - min(spans[-1][1] for spans in by_worker), "between": between,
-            "case_sum": sum(n["end"] - n["start"] for n in notes), "load": load, "rows": rows}
+            "case_sum": sum(n["end"] - n["start"] for n in notes), "case_cpu": sum(n["cpu"] for n in notes),
+            "waited": sum(n["waited"] for n in notes), "others": max(busy - ours, 0.0) / (end - t0),
+            "load": load, "rows": rows}
+
+
+def wait_for_quiet() -> str:
+    """Wait until the machine's other processes use less than QUIET_CORES (at most QUIET_WAIT_S); what it found."""
+    t0 = time.time()
+    while True:
+        busy = busy_cpu_s()
+        time.sleep(QUIET_WINDOW_S)
+        cores = (busy_cpu_s() - busy) / QUIET_WINDOW_S
+        waited = time.time() - t0
+        if cores < QUIET_CORES or waited >= QUIET_WAIT_S:
+            quiet = "quiet" if cores < QUIET_CORES else "NOT quiet"
+            return f"{quiet} after {waited:.0f} s (others {cores:.2f} cores)"
 
 
 def report(label: str, runs: list[dict[str, float]]) -> float:
     med = {k: statistics.median(r[k] for r in runs) for k in ("wall", "before", "cases", "after", "idle_at_end",
-                                                               "between", "case_sum")}
+                                                               "between", "case_sum", "case_cpu", "waited")}
     loads = ", ".join(format(r["load"], ".1f") for r in runs)
+    others = ", ".join(format(r["others"], ".2f") for r in runs)
     print(f"  {label:<10} wall {med['wall']:6.2f} s (min {min(r['wall'] for r in runs):.2f}, max "
           f"{max(r['wall'] for r in runs):.2f}) = before the cases {med['before']:.2f} + cases {med['cases']:.2f} "
-          f"+ after {med['after']:.2f}; sum of case times {med['case_sum']:.2f} s, workers idle between cases "
-          f"{med['between']:.2f} s in all, at the end {med['idle_at_end']:.2f} s; load averages {loads}")
+          f"+ after {med['after']:.2f}; sum of case times {med['case_sum']:.2f} s = their CPU {med['case_cpu']:.2f} + "
+          f"their wait for a CPU {med['waited']:.2f} (+ the rest); workers idle between cases "
+          f"{med['between']:.2f} s in all, at the end {med['idle_at_end']:.2f} s; load averages {loads}; other "
+          f"processes' CPU during each run (cores) {others}")
     return med["wall"]
 
 
 def scaling(label: str, args: list[str]) -> None:
     """Interleaved pairs of the command with 1 and 2 workers; states the 1.8x target for this sweep."""
     runs: dict[int, list[dict[str, float]]] = {1: [], 2: []}
+    gates = []
     for _ in range(REPEATS):  # interleaved
+        gates.append(wait_for_quiet())
         for workers in runs:
             runs[workers].append(one_run(args, workers))
-    print(f"{label}: `trainbridge sweep {' '.join(args)} --workers N`, median of {REPEATS} (interleaved):")
+    print(f"{label}: `trainbridge sweep {' '.join(args)} --workers N`, median of {REPEATS} (interleaved; each pair "
+          f"started {'; '.join(gates)}):")
     one = report("1 worker", runs[1])
     two = report("2 workers", runs[2])
     ratios = [a["wall"] / b["wall"] for a, b in zip(runs[1], runs[2], strict=True)]
     same = len({r["rows"] for r in runs[1] + runs[2]}) == 1
-    print(f"  2 workers / 1 worker (wall of the command): {one / two:.2f}x (pairs {min(ratios):.2f}-"
-          f"{max(ratios):.2f}; target >= {TARGET}x); identical sweep.csv in every run: {same}")
+    pairs = ", ".join(f"{q:.2f} (others {a['others']:.2f}/{b['others']:.2f})"
+                      for q, a, b in zip(ratios, runs[1], runs[2], strict=True))
+    print(f"  2 workers / 1 worker (wall of the command): {one / two:.2f}x (pairs {pairs}; target >= {TARGET}x); "
+          f"identical sweep.csv in every run: {same}")
     loads = [r["load"] for r in runs[1] + runs[2]]
+    others = [r["others"] for r in runs[1] + runs[2]]
     measured = f"{one / two:.2f}x (pairs {min(ratios):.2f}-{max(ratios):.2f}, load averages {min(loads):.1f}-" \
-               f"{max(loads):.1f})" + ("" if same else "; sweep.csv differs between runs")
+               f"{max(loads):.1f}, other processes {min(others):.2f}-{max(others):.2f} cores)" + \
+               ("" if same else "; sweep.csv differs between runs")
     state(f"sweep: 2 workers >= {TARGET}x one, {label.split(',')[0]}", measured, one / two >= TARGET and same)
 
 
