@@ -93,6 +93,33 @@ def test_any_concurrent_futures_executor_fits(tmp_path):
     assert [r["y"] for r in outcome.rows] == [25.0, 36.0, 49.0] and state(tmp_path)["status"] == COMPLETE
 
 
+class QueuedAheadPool(ExecutorPool):
+    """An executor pool that asks for one case queued behind its slots, as LocalPool does; notes how many of
+    its cases were unfinished at each submit."""
+
+    queued_ahead = 1
+
+    def __init__(self, executor, slots: int) -> None:  # noqa: ANN001
+        super().__init__(executor, slots)
+        self.futures, self.unfinished = [], []
+
+    def submit(self, fn, case):  # noqa: ANN001, ANN201
+        self.unfinished.append(sum(not f.done() for f in self.futures) + 1)
+        self.futures.append(super().submit(fn, case))
+        return self.futures[-1]
+
+
+def test_a_case_is_queued_behind_the_running_ones_and_timed_where_it_ran(tmp_path):
+    """A worker that finishes takes the queued case at once instead of waiting for the parent to store the row
+    and submit; that case's elapsed_s is its own run, not its wait behind the other."""
+    assert LocalPool.queued_ahead == 1
+    with ThreadPoolExecutor(1) as executor, QueuedAheadPool(executor, 1) as pool:
+        outcome = run_cases(toy_cases([10, 1]), square, open_store(tmp_path), pool)  # x = 10 sleeps 0.5 s
+    assert pool.unfinished == [1, 2]  # the second was submitted while the first ran on the one slot
+    slow, quick = outcome.rows
+    assert slow["elapsed_s"] >= 0.5 and quick["elapsed_s"] < slow["elapsed_s"] / 2, outcome.rows
+
+
 UNGUARDED_SWEEP = """from trainbridge_ros import api
 rows = api.sweep(api.load("single_span"), [300.0, 310.0], workers=2)
 """

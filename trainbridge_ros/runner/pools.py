@@ -27,7 +27,7 @@ STOP_GRACE_S = 2.0  # a terminated worker gets this long before it is killed
 class Pool(Protocol):
     """What the runner needs from wherever the cases run. A pool may also name a `progress_channel`:
     "call" (cases run in this process) or "files" (local worker processes); without one, progress moves per
-    finished case only."""
+    finished case only. It may also ask for `queued_ahead` cases submitted beyond its slots."""
 
     slots: int
 
@@ -106,6 +106,10 @@ class LocalPool(_Context):
     """
 
     progress_channel = "files"  # workers report a case's progress in files (runner/case_progress.py)
+    # one case queued behind the running ones: a worker that finishes takes it at once, where it waited for this
+    # process to wake, store the row (an fsync) and submit (0.1-0.3 s in all over a 39-speed sweep, more when
+    # this process waits for a CPU); the executor's call queue holds workers + 1 (EXTRA_QUEUED_CALLS)
+    queued_ahead = 1
 
     def __init__(self, workers: int, warm_up: Callable[[], None] | None = None) -> None:
         if workers < 1:

@@ -102,8 +102,29 @@ def _tally(store: CaseStore, by_id: Mapping[str, Case]) -> dict[str, int]:
     return {"ok": status.count(STATUS_OK), "failed": status.count(STATUS_FAILED), "missing": status.count(None)}
 
 
+@dataclass(frozen=True)
+class _Ran:
+    """What a case left where it ran: its result or its error, and how long it took there (not counting the
+    time it waited queued behind another case)."""
+
+    result: Mapping[str, Any] | None
+    error: str | None
+    elapsed_s: float
+
+
+def _timed(fn: Callable[[Case], Mapping[str, Any]], case: Case) -> _Ran:
+    """fn(case) as a _Ran (module level: picklable in a partial); an exception becomes its error."""
+    started = time.monotonic()
+    try:
+        return _Ran(fn(case), None, time.monotonic() - started)
+    except Exception as exc:  # noqa: BLE001 - the case failed; the runner records it
+        return _Ran(None, f"{type(exc).__name__}: {exc}", time.monotonic() - started)
+
+
 def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, progress: Progress | None) -> None:
-    """Keep at most pool.slots cases in flight; suspects of a dead worker run alone."""
+    """Keep pool.slots cases in flight, and the pool's `queued_ahead` more queued behind them; suspects of a dead
+    worker run alone."""
+    capacity = pool.slots + getattr(pool, "queued_ahead", 0)
     queue, suspects = deque(todo), deque()
     in_flight: dict[Future, tuple[Case, bool, float]] = {}
     finished = 0
@@ -119,17 +140,17 @@ def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, p
         else:
             progress(finished + folder.fraction(c.id for c, _, _ in in_flight.values()), len(todo))
 
-    def task(case: Case) -> Callable[[Case], Mapping[str, Any]]:
-        """The worker, reporting its case's fraction done through the pool's channel."""
+    def task(case: Case) -> Callable[[Case], _Ran]:
+        """The worker, timed where it runs, reporting its case's fraction done through the pool's channel."""
         if folder is not None:
-            return partial(report_to, worker, folder.reporter(case.id))
+            return partial(_timed, partial(report_to, worker, folder.reporter(case.id)))
         if channel == "call":  # runs in this process, inside submit
-            return partial(report_to, worker, lambda fraction: progress(finished + fraction, len(todo)))
-        return worker
+            return partial(_timed, partial(report_to, worker, lambda f: progress(finished + f, len(todo))))
+        return partial(_timed, worker)
 
-    def record(case: Case, started: float, result: Mapping[str, Any] | None, error: str | None) -> None:
+    def record(case: Case, elapsed_s: float, result: Mapping[str, Any] | None, error: str | None) -> None:
         nonlocal finished
-        row: dict[str, Any] = {"case_id": case.id, **case.labels, "elapsed_s": round(time.monotonic() - started, 3)}
+        row: dict[str, Any] = {"case_id": case.id, **case.labels, "elapsed_s": round(elapsed_s, 3)}
         if error is None and result is not None:
             error = _result_error(result, store.result_columns)
         if error is None and result is not None:
@@ -146,23 +167,25 @@ def _drive(todo: Sequence[Case], worker: Worker, store: CaseStore, pool: Pool, p
 
     def settle(fut: Future) -> bool:
         """Record a finished case, or hold it as a suspect when its pool broke (then True)."""
-        case, alone, started = in_flight.pop(fut)
+        case, alone, submitted = in_flight.pop(fut)
         exc = fut.exception()
         if isinstance(exc, BrokenExecutor):
             if alone:
-                record(case, started, None, f"{WorkerDiedError.__name__}: its worker process died running it")
+                record(case, time.monotonic() - submitted, None,
+                       f"{WorkerDiedError.__name__}: its worker process died running it")
             else:
                 suspects.append(case)
             return True
-        if exc is not None:
-            record(case, started, None, f"{type(exc).__name__}: {exc}")
+        if exc is not None:  # raised outside the worker (the case or its result could not be sent, say)
+            record(case, time.monotonic() - submitted, None, f"{type(exc).__name__}: {exc}")
         else:
-            record(case, started, fut.result(), None)
+            ran = fut.result()
+            record(case, ran.elapsed_s, ran.result, ran.error)
         return False
 
     def fill() -> bool:
-        """Submit up to pool.slots cases (one alone while there are suspects); False when the pool is broken."""
-        while (suspects and not in_flight) or (not suspects and queue and len(in_flight) < pool.slots):
+        """Submit up to capacity cases (one alone while there are suspects); False when the pool is broken."""
+        while (suspects and not in_flight) or (not suspects and queue and len(in_flight) < capacity):
             alone = bool(suspects)
             case = (suspects if alone else queue).popleft()
             try:
