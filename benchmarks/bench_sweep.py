@@ -7,8 +7,8 @@ Each run is split from the inside (the command runs with its worker wrapped to n
 and ended, in this module's `timed_metrics`): before the cases (imports, validation, the pool's start: for 2
 workers the fork server's imports and warm-up), the cases (first start to last end), after them (sweep.csv,
 summary, plots), the time workers wait between one case and the next (the parent stores the row, then
-submits), and how long the first worker to finish waits for the last (idle at the end). Medians over
-REPEATS, with the load average of each run. Then a 2-worker local Dask cluster against the local pool on
+submits), and how long the first worker to finish waits for the last (idle at the end). Medians over the
+pairs, with the load average of each run. Then a 2-worker local Dask cluster against the local pool on
 the same cases (each on a pool already started).
 
 The machine is shared, and what slows the 2-worker cases is time spent waiting for a CPU, not slower work
@@ -16,7 +16,8 @@ The machine is shared, and what slows the 2-worker cases is time spent waiting f
 beyond that is its wait on the kernel's run queue. So each run also prints how long its cases waited for a
 CPU (/proc/thread-self/schedstat) and how much CPU the machine's other processes took during it (/proc/stat
 less this command's processes), and each pair starts once the others leave the machine quiet (or after
-QUIET_WAIT_S, said so): a ratio is read against the others' share of its runs.
+QUIET_WAIT_S, said so): a ratio is read against the others' share of its runs, and the target is judged on
+the pairs the others left quiet (scaling()).
 """
 
 from __future__ import annotations
@@ -36,7 +37,9 @@ from targets import state  # benchmarks/targets.py: the script's folder is on sy
 REPEATS = 3
 QUIET_CORES = 0.15  # a pair starts when the other processes use less than this many cores (over QUIET_WINDOW_S)
 QUIET_WINDOW_S = 2.0
-QUIET_WAIT_S = 120.0  # then it starts anyway, and says so
+QUIET_WAIT_S = 60.0  # then it starts anyway, and says so
+QUIET_RUN_CORES = 0.1  # a pair ran on a quiet machine when the others used less than this during both its runs
+EXTRA_PAIRS = 2  # pairs beyond REPEATS while fewer than REPEATS of them were quiet
 TARGET = 1.8  # 2 workers against 1, wall time of the same command (issue 11)
 BENCH_DIR = Path(__file__).resolve().parent
 TIMES_VAR = "TRAINBRIDGE_BENCH_CASE_TIMES"  # folder where timed_metrics notes each case's start and end
@@ -158,29 +161,46 @@ def report(label: str, runs: list[dict[str, float]]) -> float:
 
 
 def scaling(label: str, args: list[str]) -> None:
-    """Interleaved pairs of the command with 1 and 2 workers; states the 1.8x target for this sweep."""
+    """Interleaved pairs of the command with 1 and 2 workers; states the 1.8x target for this sweep.
+
+    REPEATS pairs, then up to EXTRA_PAIRS more while fewer than REPEATS ran on a quiet machine (the others below
+    QUIET_RUN_CORES in both runs). Every pair is printed; the target is judged on the quiet pairs when there are
+    REPEATS of them (the others' share of the machine is not the code's), else on all pairs.
+    """
     runs: dict[int, list[dict[str, float]]] = {1: [], 2: []}
     gates = []
-    for _ in range(REPEATS):  # interleaved
+
+    def quiet_pairs() -> list[int]:
+        return [i for i, (a, b) in enumerate(zip(runs[1], runs[2], strict=True))
+                if max(a["others"], b["others"]) < QUIET_RUN_CORES]
+
+    while len(gates) < REPEATS or (len(quiet_pairs()) < REPEATS and len(gates) < REPEATS + EXTRA_PAIRS):
         gates.append(wait_for_quiet())
-        for workers in runs:
+        for workers in runs:  # interleaved
             runs[workers].append(one_run(args, workers))
-    print(f"{label}: `trainbridge sweep {' '.join(args)} --workers N`, median of {REPEATS} (interleaved; each pair "
-          f"started {'; '.join(gates)}):")
+    print(f"{label}: `trainbridge sweep {' '.join(args)} --workers N`, {len(gates)} interleaved pairs, medians (each "
+          f"pair started {'; '.join(gates)}):")
     one = report("1 worker", runs[1])
     two = report("2 workers", runs[2])
     ratios = [a["wall"] / b["wall"] for a, b in zip(runs[1], runs[2], strict=True)]
     same = len({r["rows"] for r in runs[1] + runs[2]}) == 1
     pairs = ", ".join(f"{q:.2f} (others {a['others']:.2f}/{b['others']:.2f})"
                       for q, a, b in zip(ratios, runs[1], runs[2], strict=True))
-    print(f"  2 workers / 1 worker (wall of the command): {one / two:.2f}x (pairs {pairs}; target >= {TARGET}x); "
-          f"identical sweep.csv in every run: {same}")
+    quiet = quiet_pairs()
+    quiet_ratio = (statistics.median(runs[1][i]["wall"] for i in quiet)
+                   / statistics.median(runs[2][i]["wall"] for i in quiet)) if quiet else float("nan")
+    print(f"  2 workers / 1 worker (wall of the command): {one / two:.2f}x (pairs {pairs}, others in cores; target >= "
+          f"{TARGET}x); {len(quiet)} pairs with the others below {QUIET_RUN_CORES} cores in both runs"
+          + (f": {quiet_ratio:.2f}x" if quiet else "") + f"; identical sweep.csv in every run: {same}")
     loads = [r["load"] for r in runs[1] + runs[2]]
     others = [r["others"] for r in runs[1] + runs[2]]
-    measured = f"{one / two:.2f}x (pairs {min(ratios):.2f}-{max(ratios):.2f}, load averages {min(loads):.1f}-" \
-               f"{max(loads):.1f}, other processes {min(others):.2f}-{max(others):.2f} cores)" + \
-               ("" if same else "; sweep.csv differs between runs")
-    state(f"sweep: 2 workers >= {TARGET}x one, {label.split(',')[0]}", measured, one / two >= TARGET and same)
+    judged = quiet_ratio if len(quiet) >= REPEATS else one / two
+    measured = (f"{one / two:.2f}x over {len(gates)} pairs ({min(ratios):.2f}-{max(ratios):.2f}, load averages "
+                f"{min(loads):.1f}-{max(loads):.1f}, other processes {min(others):.2f}-{max(others):.2f} cores); "
+                + (f"{quiet_ratio:.2f}x over the {len(quiet)} quiet pairs" if len(quiet) >= REPEATS else
+                   f"only {len(quiet)} quiet pairs: judged on all")
+                + ("" if same else "; sweep.csv differs between runs"))
+    state(f"sweep: 2 workers >= {TARGET}x one, {label.split(',')[0]}", measured, judged >= TARGET and same)
 
 
 def started_worker(_: object) -> int:
