@@ -274,7 +274,8 @@ def sweep() -> None:
     api.sweep(sc, speeds, workers=1)
     ser = time.perf_counter() - t0
     print(f"sweep 20:400:10 ({len(speeds)} speeds): {par:.1f} s on {workers} processes (target <= 60 s); "
-          f"one process {ser:.1f} s -> {ser / par:.2f}x")
+          f"one process {ser:.1f} s -> {ser / par:.2f}x (one pair, not interleaved, load average "
+          f"{os.getloadavg()[0]:.1f}: the 2-worker target is bench_sweep.py's, on interleaved pairs of the command)")
 
 
 def main() -> None:
