@@ -213,6 +213,35 @@ def test_workers_are_forked_with_the_compiled_core_loaded():
     assert len(counts) == 2 and all(n >= 1 for n in counts), counts
 
 
+WARM_UP_PROBE = """import sys
+from trainbridge_ros.model import core, variable_step
+from trainbridge_ros.runner import workers
+if sys.argv[1] == "cold":  # as if the cache had been empty or stale
+    workers.core_compiled_here = lambda: True
+workers.warm_solver_cache()
+print(len(core.run_steps.signatures), len(variable_step.run_variable_steps.signatures), workers.core_compiled_here())
+"""
+
+
+@pytest.mark.parametrize(("cache", "expected"), [("warm", "1 0 False"), ("cold", "1 1 True")])
+def test_the_warm_up_compiles_the_coarse_steps_only_when_the_cache_was_cold(cache, expected):
+    """From the warm cache the set-up leaves, the warm-up loads the default solver only: the coarse-step kernels
+    (0.15 s) load at a worker's first coarse case, off the 2-worker start; a cold cache is compiled whole, once."""
+    out = subprocess.run([sys.executable, "-c", WARM_UP_PROBE, cache], capture_output=True, text=True, timeout=300,
+                         check=True).stdout
+    assert out.strip().splitlines()[-1] == expected
+
+
+def test_a_kernel_compiled_rather_than_loaded_from_the_cache_is_seen(tmp_path):
+    """core_compiled_here() tells a cold cache from a warm one (an empty NUMBA_CACHE_DIR: the kernel compiles)."""
+    code = ("import numpy as np; from trainbridge_ros.model import core; from trainbridge_ros.runner import workers; "
+            "before = workers.core_compiled_here(); "
+            "core.band_solve(np.ones((2, 3)), np.ones(3), np.ones(3)); print(before, workers.core_compiled_here())")
+    out = subprocess.run([sys.executable, "-c", code], env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)},
+                         capture_output=True, text=True, timeout=300, check=True).stdout
+    assert out.strip().splitlines()[-1] == "False True"
+
+
 def test_the_command_line_starts_the_pool_server_only_for_a_local_pool_of_two_or_more(monkeypatch):
     started = []
     monkeypatch.setattr(fork_server, "start", started.append)

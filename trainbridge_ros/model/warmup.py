@@ -24,10 +24,21 @@ def _warm_system() -> System:
 
 def compile_monolithic() -> None:
     """Compile (or load from the cache) the monolithic solver's kernels: what a pool of sweep workers runs."""
-    system = _warm_system()
+    compile_coarse_steps(compile_single_rate())
+
+
+def compile_single_rate(system: System | None = None) -> System:
+    """Compile (or load) the kernels of the monolithic solver at one step size (the default); returns the system."""
+    system = system or _warm_system()
     CoupledStepper(system).advance(WARM_STEPS, allocate(system, WARM_STEPS), 0, 1)
+    return system
+
+
+def compile_coarse_steps(system: System | None = None) -> None:
+    """Compile (or load) the kernels of solver.coarse_step_factor > 1 (variable_step.py's driver)."""
+    system = system or _warm_system()
     coarse = dataclasses.replace(system, scenario=system.scenario.with_overrides(
-        {"solver.coarse_step_factor": 4, "solver.record_every": 4}))  # variable_step.py's driver
+        {"solver.coarse_step_factor": 4, "solver.record_every": 4}))
     CoupledStepper(coarse).advance(WARM_STEPS, allocate(coarse, WARM_STEPS // 4), 0, 4)
 
 
