@@ -171,6 +171,32 @@ def test_ctrl_c_while_the_fork_server_starts_leaves_no_traceback_and_no_process(
     assert not [p for p in server if Path(f"/proc/{p}").exists()]
 
 
+@pytest.mark.parametrize("delay_s", [0.25, 0.45, 0.65, 0.85, 1.05, 1.25])
+def test_ctrl_c_at_any_moment_of_the_start_exits_130_with_no_traceback(tmp_path, delay_s):
+    """Tried at random moments: a Ctrl-C inside numpy's import exited 1 ("Importing the numpy C-extensions
+    failed"), one while a worker started left it a FileNotFoundError traceback (8 of 30 tries), one during the
+    fork server's launch was lost under load (held_interrupts.py). These moments span the imports, the fork
+    server's start and the first workers' (about 0.2-1.3 s)."""
+    cmd = [sys.executable, "-m", "trainbridge_ros.tools.cli", "sweep", "--speeds", "30:37:1",
+           "--out", str(tmp_path / "o"), "--workers", "2"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    started = set()
+    try:
+        time.sleep(delay_s)
+        started = descendants(proc.pid)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == ExitCode.INTERRUPTED, err
+    assert "Traceback" not in err and "Error" not in err, err
+    end = time.monotonic() + 10
+    while time.monotonic() < end and any(Path(f"/proc/{p}").exists() for p in started):
+        time.sleep(0.1)
+    assert not [p for p in started if Path(f"/proc/{p}").exists()]
+
+
 def test_unreachable_scheduler_exits_2_before_touching_the_folder(tmp_path, capsys):
     code, err = run_main(["--speeds", "200,300", "--out", str(tmp_path), "--scheduler", "notanaddress"], capsys)
     assert code == ExitCode.BAD_INPUT and "Dask scheduler 'notanaddress' not reachable" in err

@@ -74,15 +74,19 @@ def start(warm_up: str) -> bool:
     saved = {k: os.environ.get(k) for k in launch_env}
     os.environ.update(launch_env)
     mp_forkserver.set_forkserver_preload(PRELOAD)
-    # an ignored SIGINT survives fork and exec (a blocked one does not: the launch resets the mask), and Python
-    # keeps it ignored; only the main thread may change it, and a Ctrl-C in these milliseconds is lost
+    # an ignored SIGINT survives fork and exec, and Python keeps it ignored; only the main thread may change it.
+    # Blocked meanwhile, a Ctrl-C in these milliseconds waits for the handler restored below (a blocked signal is
+    # never discarded as ignored): under load, the launch took long enough for a test's Ctrl-C to be lost in it
     in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if in_main else None
+    if in_main:
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         mp_forkserver.ensure_running()
     finally:
         if in_main:
             signal.signal(signal.SIGINT, previous)
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)

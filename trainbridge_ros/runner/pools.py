@@ -18,6 +18,7 @@ from typing import Any, Protocol
 from threadpoolctl import threadpool_limits
 
 from .. import fork_server
+from ..held_interrupts import held_interrupts
 from .errors import SchedulerUnreachableError
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
@@ -120,8 +121,10 @@ class LocalPool(_Context):
         return ProcessPoolExecutor(self.slots, mp_context=fork_server.context(), initializer=_worker_init)
 
     def submit(self, fn: Callable[[Any], Any], case: Any) -> Future:
-        # Ctrl-C needs no blocking here: the workers are forked from a server that ignores SIGINT from birth
-        return self._executor.submit(fn, case)
+        # the workers are forked from a server that ignores SIGINT from birth; a Ctrl-C while one starts is held
+        # until it has started, so stop() finds and ends it (held_interrupts.py)
+        with held_interrupts():
+            return self._executor.submit(fn, case)
 
     def stop(self) -> None:
         """End every worker now, running cases included, and drop the queued ones."""

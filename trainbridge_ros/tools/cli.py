@@ -17,6 +17,7 @@ import sys
 from collections.abc import Callable
 
 from .. import fork_server
+from ..held_interrupts import held_interrupts
 from .exit_codes import ExitCode
 
 VERBS: dict[str, tuple[str, str]] = {
@@ -87,8 +88,10 @@ def main(argv: list[str] | None = None) -> int:
         return ExitCode.BAD_INPUT
     previous = signal.signal(signal.SIGTERM, interrupt)
     try:
-        start_pool_server(verb, rest)
-        return int(verb_function(verb)(rest))
+        with held_interrupts():  # a Ctrl-C inside numpy's import is an ImportError (held_interrupts.py)
+            start_pool_server(verb, rest)
+            verb_main = verb_function(verb)
+        return int(verb_main(rest))
     except KeyboardInterrupt:
         return ExitCode.INTERRUPTED
     finally:
