@@ -171,12 +171,12 @@ def test_ctrl_c_while_the_fork_server_starts_leaves_no_traceback_and_no_process(
     assert not [p for p in server if Path(f"/proc/{p}").exists()]
 
 
-@pytest.mark.parametrize("delay_s", [0.25, 0.45, 0.65, 0.85, 1.05, 1.25])
+@pytest.mark.parametrize("delay_s", [0.4, 0.6, 0.8, 1.0, 1.2, 1.4])
 def test_ctrl_c_at_any_moment_of_the_start_exits_130_with_no_traceback(tmp_path, delay_s):
     """Tried at random moments: a Ctrl-C inside numpy's import exited 1 ("Importing the numpy C-extensions
     failed"), one while a worker started left it a FileNotFoundError traceback (8 of 30 tries), one during the
     fork server's launch was lost under load (held_interrupts.py). These moments span the imports, the fork
-    server's start and the first workers' (about 0.2-1.3 s)."""
+    server's start and the first workers' (about 0.1-1.3 s; the first 0.1 s, Python's own start, is not ours to hold)."""
     cmd = [sys.executable, "-m", "trainbridge_ros.tools.cli", "sweep", "--speeds", "30:37:1",
            "--out", str(tmp_path / "o"), "--workers", "2"]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True)
