@@ -3,18 +3,25 @@
 from __future__ import annotations
 
 import gc
+import importlib
 import os
 import signal
+import subprocess
 import sys
+import time
 from importlib.metadata import entry_points
+from pathlib import Path
 
 import pytest
+from graph_helpers import ros_env
 from measured_helpers import short_export, stop_after_first_block
 
+from trainbridge_ros import entry_points as entry_points_module
 from trainbridge_ros.tools import cli
 from trainbridge_ros.tools.exit_codes import ExitCode
 
-ROS_EXECUTABLES = ("sim_node", "bridge_node", "vehicle_node", "strain_gauge_node", "monitor_node", "replay_node")
+ROS_EXECUTABLES = ("sim_node", "bridge_node", "vehicle_node", "strain_gauge_node", "monitor_node", "replay_node",
+                   "identify_node")
 
 
 def test_help_lists_every_verb(capsys):
@@ -51,8 +58,10 @@ def test_entry_points_one_command_old_names_and_ros_executables():
     assert scripts["trainbridge"] == "trainbridge_ros.tools.cli:main"
     for old in cli.DEPRECATED_NAMES:
         assert scripts[old] == f"trainbridge_ros.tools.cli:{old}"
-    for name in ROS_EXECUTABLES:
-        assert scripts[name] == f"trainbridge_ros.nodes.{name}:main"
+    for name in ROS_EXECUTABLES:  # each imports trainbridge_ros.nodes.<name> with Ctrl-C held, then runs its main
+        assert scripts[name] == f"trainbridge_ros.entry_points:{name}"
+        assert getattr(entry_points_module, name).__name__ == name
+        assert callable(importlib.import_module(f"trainbridge_ros.nodes.{name}").main)
 
 
 def test_sigterm_during_a_verb_is_an_interrupt_and_leaves_nothing(tmp_path, monkeypatch, capsys):
@@ -79,3 +88,21 @@ def test_the_console_script_freezes_the_gc_as_its_process_ends(monkeypatch, caps
     finally:
         gc.unfreeze()
     assert "verbs:" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("delay_s", [0.3, 0.7, 1.1])
+def test_ctrl_c_while_a_ros_executable_imports_exits_130_without_a_traceback(tmp_path, delay_s):
+    """`ros2 run trainbridge_ros sim_node`, then Ctrl-C at once: the console script's imports (rclpy, numpy,
+    scipy: 1-2 s) printed a 40-line KeyboardInterrupt traceback and died of SIGINT (entry_points.py)."""
+    script = Path(sys.executable).parent.parent / "lib" / "trainbridge_ros" / "sim_node"
+    proc = subprocess.Popen([str(script), "--ros-args", "-p", f"monitor.bag_dir:={tmp_path}"], env=ros_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        time.sleep(delay_s)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == ExitCode.INTERRUPTED and "Traceback" not in err, err

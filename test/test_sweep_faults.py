@@ -176,7 +176,7 @@ def test_ctrl_c_at_any_moment_of_the_start_exits_130_with_no_traceback(tmp_path,
     """Tried at random moments: a Ctrl-C inside numpy's import exited 1 ("Importing the numpy C-extensions
     failed"), one while a worker started left it a FileNotFoundError traceback (8 of 30 tries), one during the
     fork server's launch was lost under load (held_interrupts.py). These moments span the imports, the fork
-    server's start and the first workers' (about 0.1-1.3 s; the first 0.1 s, Python's own start, is not ours to hold)."""
+    server's start and the first workers' (about 0.1-1.3 s; the first 0.1 s is Python's own start-up)."""
     cmd = [sys.executable, "-m", "trainbridge_ros.tools.cli", "sweep", "--speeds", "30:37:1",
            "--out", str(tmp_path / "o"), "--workers", "2"]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True)
