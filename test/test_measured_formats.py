@@ -7,6 +7,7 @@ from measured_helpers import raw_export, short_export, stop_after_first_block
 from trainbridge_ros.measured.bags import read_strain
 from trainbridge_ros.measured.delimited import DelimitedReader, read_delimited
 from trainbridge_ros.measured.recording import MeasuredDataError
+from trainbridge_ros.measured.textlayout import SNIFF_LINES
 from trainbridge_ros.tools import import_strain
 
 T = np.arange(5) * 0.001
@@ -241,3 +242,36 @@ def test_quoted_fields_may_hold_the_delimiter(tmp_path, decimal):
     rec = read_delimited(p)
     assert rec.names == ["SG1", "SG2"] and np.allclose(rec.t, T) and np.allclose(rec.strain, 1e-6 * UE, rtol=1e-12)
     assert DelimitedReader(p).layout.decimal == decimal
+
+
+@pytest.mark.parametrize("delimiter", [";", ","])
+@pytest.mark.parametrize("block_rows", [2, 10_000])  # row by row, and numpy's block parser
+def test_a_trailing_delimiter_on_every_line_is_not_a_channel(tmp_path, delimiter, block_rows):
+    """Spreadsheets and some DAQ tools end each line with the delimiter ("t;SG1;SG2;"): read as a nameless third
+    channel, it was refused as dead (or shifted --positions by one). A row with a value after it is refused."""
+    decimal = "," if delimiter == ";" else "."
+
+    def cell(v: float) -> str:
+        return f"{v:.4f}".replace(".", decimal)
+
+    p = tmp_path / "trailing.csv"
+    p.write_text(f"time_s{delimiter}SG1{delimiter}SG2{delimiter}\n" + "".join(
+        delimiter.join(cell(v) for v in (t, *row)) + delimiter + "\n" for t, row in zip(T, UE, strict=True)))
+    reader = DelimitedReader(p, block_rows=block_rows)
+    rec = read_delimited(p, block_rows=block_rows)
+    assert reader.layout.trailing_delimiter and reader.layout.n_fields == 3
+    assert rec.names == ["SG1", "SG2"] and np.allclose(rec.t, T) and np.allclose(rec.strain, 1e-6 * UE, rtol=1e-12)
+    late = [delimiter.join(cell(v) for v in (0.005 + 0.001 * k, 1534.0, 1948.0)) + delimiter + "\n"
+            for k in range(SNIFF_LINES)]  # past the lines the layout is read from
+    p.write_text(p.read_text() + "".join(late) + delimiter.join(["9" + decimal + "0", "1", "2", "7"]) + "\n")
+    with pytest.raises(MeasuredDataError, match=f"csv:{6 + SNIFF_LINES + 1}: 4 fields where the first data row"):
+        read_delimited(p, block_rows=block_rows)
+
+
+def test_a_column_without_a_name_in_the_header_is_refused(tmp_path):
+    """A header with an empty name ("time_s;SG1;;SG3") would give the bag a channel named '' that compare
+    cannot match; the file is refused naming the column."""
+    p = tmp_path / "blank.csv"
+    p.write_text("time_s;SG1;;SG3\n" + "".join(f"{t:.3f};1,0;2,0;3,0\n".replace(".", ",") for t in T))
+    with pytest.raises(MeasuredDataError, match="column 2 has no name in the header"):
+        read_delimited(p)

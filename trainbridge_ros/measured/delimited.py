@@ -26,7 +26,6 @@ from .textlayout import (
     number,
     parse_datetime,
     sniff,
-    split,
 )
 from .units import ChannelUnit
 
@@ -115,6 +114,10 @@ class DelimitedReader:
                 raise MeasuredDataError(self.path, f"{len(names)} channel names for {len(channel_cols)} channels")
             return channel_cols, list(names)
         if header:
+            blank = [k for k in channel_cols if not header[k]]
+            if blank:  # a channel named '' in the bag, which compare cannot match to a gauge
+                raise MeasuredDataError(self.path, f"column {blank[0]} has no name in the header; leave it out "
+                                                   "(--columns) or name every channel (--channels)")
             return channel_cols, [header[k] for k in channel_cols]
         return channel_cols, [f"ch{i + 1}" for i in range(len(channel_cols))]
 
@@ -173,7 +176,7 @@ class DelimitedReader:
         if '"' in text:  # quoted fields may hold the delimiter: split row by row
             return None
         fields = field_counts(text, lay.delimiter)
-        if fields is None or (fields != lay.n_fields).any():
+        if fields is None or (fields != lay.n_fields + lay.trailing_delimiter).any():
             return None
         if lay.delimiter:
             text = text.replace(lay.delimiter, " ")
@@ -205,7 +208,7 @@ class DelimitedReader:
         t = np.empty(len(chunk), dtype=np.int64 if self._in_ns else np.float64)
         values = np.empty((len(chunk), len(self.columns)))
         for i, (no, line) in enumerate(chunk):
-            fields = split(line, lay.delimiter)
+            fields = lay.fields(line)
             if lay.split_datetime and len(fields) == lay.n_fields + 1:
                 tc = lay.time_column
                 fields = fields[:tc] + [f"{fields[tc]} {fields[tc + 1]}"] + fields[tc + 2:]

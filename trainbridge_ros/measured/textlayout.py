@@ -50,13 +50,19 @@ class TextLayout:
     time_kind: TimeKind
     time_scale_s: float     # seconds per time-column unit (SECONDS) or 1e-9 (EPOCH_NS)
     split_datetime: bool    # whitespace-delimited 'date time' fills two fields
+    trailing_delimiter: bool = False  # every line ends with the delimiter (spreadsheet exports): not a field
+
+    def fields(self, line: str) -> list[str]:
+        """The fields of a data line, an empty field after a trailing delimiter dropped."""
+        fields = split(line, self.delimiter)
+        return fields[:-1] if self.trailing_delimiter and fields and not fields[-1] else fields
 
     def describe(self) -> dict:
         """JSON-ready record of what was found (for the bag metadata)."""
         return {"delimiter": self.delimiter or "whitespace", "decimal": self.decimal,
                 "header": self.header, "unit_row": self.unit_row, "first_data_line": self.first_data_line,
                 "time_column": self.time_column, "time_kind": self.time_kind.value,
-                "time_scale_s": self.time_scale_s}
+                "time_scale_s": self.time_scale_s, "trailing_delimiter": self.trailing_delimiter}
 
 
 def split(line: str, delimiter: str | None) -> list[str]:
@@ -178,6 +184,10 @@ def sniff(path: object, lines: list[tuple[int, str]], *, delimiter: str | None =
     texts = [t for _, t in lines]
     delim = _delimiter(texts, delimiter)
     rows = [split(t, delim) for t in texts]
+    # "t;a;b;" on every line: the last, empty field is the delimiter's, not a nameless channel of dropouts
+    trailing = delim is not None and all(len(r) > 1 and not r[-1] for r in rows)
+    if trailing:
+        rows = [r[:-1] for r in rows]
     try:
         dec = _decimal(rows, delim, decimal)
     except ValueError as exc:
@@ -217,7 +227,8 @@ def sniff(path: object, lines: list[tuple[int, str]], *, delimiter: str | None =
         header = before[-1]
     time_unit = _file_time_unit(path, header, unit_row, tc, time_unit)
     kind, scale = _time_kind(path, first, tc, lines[start][0], time_unit, dec)
-    return TextLayout(delim, dec, n_fields, header, unit_row, lines[start][0], tc, kind, scale, split_dt)
+    return TextLayout(delim, dec, n_fields, header, unit_row, lines[start][0], tc, kind, scale, split_dt,
+                      trailing)
 
 
 def _unit_like(fields: list[str], tc: int | None) -> bool:
