@@ -275,3 +275,14 @@ def test_a_column_without_a_name_in_the_header_is_refused(tmp_path):
     p.write_text("time_s;SG1;;SG3\n" + "".join(f"{t:.3f};1,0;2,0;3,0\n".replace(".", ",") for t in T))
     with pytest.raises(MeasuredDataError, match="column 2 has no name in the header"):
         read_delimited(p)
+
+
+def test_an_empty_cell_and_a_space_grouped_one_in_one_block_shift_no_value(tmp_path):
+    """numpy's block parser counts the numbers of a whole block: an empty cell (a dropout) on one line and a
+    space-grouped '1 534,2' (two numbers) on another filled its size, and without a time column to catch the
+    shift every value between them moved one column. Each line must now hold one number per field."""
+    p = tmp_path / "shifted.csv"
+    rows = ["1534,2;2,5"] * 5 + ["1 534,2;2,5", ";2,4"] + ["1534,2;2,5"] * 5
+    p.write_text("SG1;SG2\n" + "\n".join(rows) + "\n")
+    with pytest.raises(MeasuredDataError, match="digits grouped by a thousands separator"):
+        read_delimited(p, time_column=None, rate_hz=1000.0)

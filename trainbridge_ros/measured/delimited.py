@@ -180,6 +180,11 @@ class DelimitedReader:
             return None
         if lay.delimiter:
             text = text.replace(lay.delimiter, " ")
+            # one number per field on every line: an empty cell on one line and a space-grouped '1 534,2' on
+            # another would otherwise fill the table's size and shift the values between them
+            tokens = field_counts(text, None)
+            if len(tokens) != len(fields) or (tokens != lay.n_fields).any():
+                return None
         if lay.decimal == ",":
             if "." in text:  # digit grouping: the row-by-row path refuses it, naming the line
                 return None

@@ -103,8 +103,10 @@ def is_datetime(text: str) -> bool:
     return True
 
 
-DIGIT_GROUPING = ("digits grouped by a thousands separator (a '.' with decimal commas, or both marks in one cell: "
-                  "'1.534' must not read as 1.534), which is not read: export the numbers without digit grouping")
+DIGIT_GROUPING = ("digits grouped by a thousands separator (a '.' with decimal commas, a space, or both marks in one "
+                  "cell: '1.534' must not read as 1.534), which is not read: export the numbers without digit grouping")
+# '1 534,2': a space (French and Nordic locales also a no-break or narrow no-break space) between groups of three
+SPACE_GROUPED = re.compile(r"[+-]?\d{1,3}([ \u00a0\u202f]\d{3})+([.,]\d*)?([eE][+-]?\d+)?")
 
 
 def number(text: str, decimal: str) -> float:
@@ -122,7 +124,7 @@ def number(text: str, decimal: str) -> float:
 def grouping_hint(fields: list[str], decimal: str) -> str:
     """'; <why>' when a cell that is no number groups its digits (a '.' with decimal commas, or both marks)."""
     grouped = any(("." in f and "," in f) or (decimal == "," and "." in f and f.lstrip("+-").replace(".", "").isdigit())
-                  for f in fields)
+                  or SPACE_GROUPED.fullmatch(f) for f in fields)
     return f"; {DIGIT_GROUPING}" if grouped else ""
 
 
