@@ -175,16 +175,16 @@ class DelimitedReader:
         text = "".join(raw)
         if '"' in text:  # quoted fields may hold the delimiter: split row by row
             return None
-        fields = field_counts(text, lay.delimiter)
-        if fields is None or (fields != lay.n_fields + lay.trailing_delimiter).any():
+        counts = field_counts(text, lay.delimiter)
+        if counts is None:
+            return None
+        # one number per field on every line: an empty cell on one line and a space-grouped '1 534,2' on
+        # another would otherwise fill the table's size and shift the values between them
+        fields, numbers = counts
+        if (fields != lay.n_fields + lay.trailing_delimiter).any() or (numbers != lay.n_fields).any():
             return None
         if lay.delimiter:
             text = text.replace(lay.delimiter, " ")
-            # one number per field on every line: an empty cell on one line and a space-grouped '1 534,2' on
-            # another would otherwise fill the table's size and shift the values between them
-            tokens = field_counts(text, None)
-            if len(tokens) != len(fields) or (tokens != lay.n_fields).any():
-                return None
         if lay.decimal == ",":
             if "." in text:  # digit grouping: the row-by-row path refuses it, naming the line
                 return None
@@ -271,8 +271,9 @@ def _kept(first: int, raw: list[str]) -> list[tuple[int, str]]:
     return [(no, line) for no, line in stripped if line and not line.startswith(COMMENT)]
 
 
-def field_counts(text: str, delimiter: str | None) -> np.ndarray | None:
-    """Fields on each non-blank line of text (vectorized over bytes); None for a multi-character delimiter."""
+def field_counts(text: str, delimiter: str | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Fields, and runs of characters that are neither blank nor the delimiter (the numbers numpy's parser
+    reads), on each non-blank line of text (vectorized over bytes); None for a multi-character delimiter."""
     if delimiter is not None and len(delimiter) != 1:
         return None
     b = np.frombuffer(text.encode(), dtype=np.uint8)
@@ -281,12 +282,13 @@ def field_counts(text: str, delimiter: str | None) -> np.ndarray | None:
     n_lines = int(line[-1]) + 1 if len(b) else 0
     space = (b == 32) | (b == 9) | (b == 13) | newline
     content = np.bincount(line[~space], minlength=n_lines) > 0
+    gap = space if delimiter is None else space | (b == ord(delimiter))
+    starts = ~gap & np.concatenate(([True], gap[:-1]))
+    runs = np.bincount(line[starts], minlength=n_lines)
     if delimiter is None:
-        starts = ~space & np.concatenate(([True], space[:-1]))
-        counts = np.bincount(line[starts], minlength=n_lines)
-    else:
-        counts = np.bincount(line[b == ord(delimiter)], minlength=n_lines) + 1
-    return counts[content]
+        return runs[content], runs[content]
+    fields = np.bincount(line[b == ord(delimiter)], minlength=n_lines) + 1
+    return fields[content], runs[content]
 
 
 def read_delimited(path: str | Path, *, unit: str = "microstrain", **options: object) -> Recording:
