@@ -24,6 +24,11 @@ def test_bad_parameter_stops_at_start(tmp_path, param, fragment):
     assert wait_no_processes() == []
 
 
+# paced at half real time, the 40 km/h pass takes at least 12 s of wall time: the faults below come about 6 s in,
+# mid-run (as fast as possible the graph ran the pass in 4.5 s, and the fault met a closing twin)
+LONG_RUN = ("sim.mode:=multi_process", "train.speed_kmh:=40.0", "sim.real_time_factor:=0.5")
+
+
 def child_pid(proc: subprocess.Popen, name: str) -> int:
     """PID of sim_node's child process running the named node (same session as sim_node)."""
     out = subprocess.run(["ps", "-ww", "-eo", "pid=,sid=,args="], capture_output=True, text=True).stdout
@@ -46,7 +51,7 @@ def _wait_for_progress(proc, bag_dir, seconds=60):
 
 
 def test_participant_that_dies_stops_the_run(tmp_path):
-    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0")
+    proc = start_sim(tmp_path, *LONG_RUN)
     _wait_for_progress(proc, tmp_path)
     os.kill(child_pid(proc, "vehicle_node"), signal.SIGKILL)
     code, _, err = finish(proc, 60)
@@ -58,7 +63,7 @@ def test_participant_that_dies_stops_the_run(tmp_path):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupt_stops_every_node_and_closes_the_bag(tmp_path, sig):
-    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0")
+    proc = start_sim(tmp_path, *LONG_RUN)
     _wait_for_progress(proc, tmp_path)
     proc.send_signal(sig)
     code, _, err = finish(proc, 60)
@@ -67,8 +72,30 @@ def test_interrupt_stops_every_node_and_closes_the_bag(tmp_path, sig):
     assert wait_no_processes() == []
 
 
+def test_sigterm_while_the_twin_closes_lets_the_close_finish(tmp_path):
+    """A SIGTERM just after the summary (the run done, the children and the bag closing) raised out of the
+    children's wait: a traceback and exit 1. The close is not cut now, and the finished run exits 0."""
+    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=80.0")
+    seen = []
+    try:
+        for line in proc.stderr:
+            seen.append(line)
+            if "[sim_node]: single_span at" in line and "impact factor" in line:  # the summary: close begins
+                time.sleep(0.3)
+                proc.send_signal(signal.SIGTERM)
+                break
+        code, _, err = finish(proc, 60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert seen and "impact factor" in seen[-1], "".join(seen)[-2000:]
+    assert code == 0 and "Traceback" not in err, err[-2000:]
+    assert len(read_bag(only_bag(tmp_path))["/bridge/deflection"]) > 0
+    assert wait_no_processes() == []
+
+
 def test_hung_participant_times_out_naming_it(tmp_path):
-    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0", "sim.participant_timeout_s:=3.0")
+    proc = start_sim(tmp_path, *LONG_RUN, "sim.participant_timeout_s:=3.0")
     _wait_for_progress(proc, tmp_path)
     pid = child_pid(proc, "strain_gauge_node")
     os.kill(pid, signal.SIGSTOP)

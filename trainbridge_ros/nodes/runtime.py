@@ -248,10 +248,16 @@ def wait_for_readers(nodes: Sequence[object], budget_s: float = ACKED_WAIT_S) ->
                 pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
 
+def defer_stop_signals() -> None:
+    """From now on Ctrl-C and SIGTERM only set the stop flag: the nodes are closing, and nothing may cut that
+    short (a bag half-closed, a child left running)."""
+    _Stop.deferred = True
+
+
 def teardown(executor: EventsExecutor | None, nodes: Sequence[Closable]) -> None:
     """As ros2/examples composed.py: close what the nodes hold, shut the executor down, destroy every node;
     outside readers get the last samples first (wait_for_readers)."""
-    _Stop.deferred = True  # a second Ctrl-C must not cut the bag's close short
+    defer_stop_signals()  # a second Ctrl-C must not cut the bag's close short
     wait_for_readers(nodes)
     for node in nodes:
         node.close()

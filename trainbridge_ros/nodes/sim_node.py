@@ -68,6 +68,7 @@ from .runtime import (
     UsageError,
     check_stop,
     child_environment,
+    defer_stop_signals,
     init_ros,
     log_info,
     make_executor,
@@ -284,6 +285,8 @@ class Graph:
 
     def close(self) -> None:
         """Stop the children, then tear down as ros2/examples composed.py; repair a bag a dead monitor left."""
+        # a SIGTERM here, as the run ended, raised out of the children's wait: a traceback and exit 1
+        defer_stop_signals()
         for proc in self.children.values():
             if proc.poll() is None:
                 proc.send_signal(signal.SIGTERM)
