@@ -26,7 +26,6 @@ from .textlayout import (
     number,
     parse_datetime,
     sniff,
-    split,
 )
 from .units import ChannelUnit
 
@@ -115,6 +114,10 @@ class DelimitedReader:
                 raise MeasuredDataError(self.path, f"{len(names)} channel names for {len(channel_cols)} channels")
             return channel_cols, list(names)
         if header:
+            blank = [k for k in channel_cols if not header[k]]
+            if blank:  # a channel named '' in the bag, which compare cannot match to a gauge
+                raise MeasuredDataError(self.path, f"column {blank[0]} has no name in the header; leave it out "
+                                                   "(--columns) or name every channel (--channels)")
             return channel_cols, [header[k] for k in channel_cols]
         return channel_cols, [f"ch{i + 1}" for i in range(len(channel_cols))]
 
@@ -172,8 +175,13 @@ class DelimitedReader:
         text = "".join(raw)
         if '"' in text:  # quoted fields may hold the delimiter: split row by row
             return None
-        fields = field_counts(text, lay.delimiter)
-        if fields is None or (fields != lay.n_fields).any():
+        counts = field_counts(text, lay.delimiter)
+        if counts is None:
+            return None
+        # one number per field on every line: an empty cell on one line and a space-grouped '1 534,2' on
+        # another would otherwise fill the table's size and shift the values between them
+        fields, numbers = counts
+        if (fields != lay.n_fields + lay.trailing_delimiter).any() or (numbers != lay.n_fields).any():
             return None
         if lay.delimiter:
             text = text.replace(lay.delimiter, " ")
@@ -205,7 +213,7 @@ class DelimitedReader:
         t = np.empty(len(chunk), dtype=np.int64 if self._in_ns else np.float64)
         values = np.empty((len(chunk), len(self.columns)))
         for i, (no, line) in enumerate(chunk):
-            fields = split(line, lay.delimiter)
+            fields = lay.fields(line)
             if lay.split_datetime and len(fields) == lay.n_fields + 1:
                 tc = lay.time_column
                 fields = fields[:tc] + [f"{fields[tc]} {fields[tc + 1]}"] + fields[tc + 2:]
@@ -263,8 +271,9 @@ def _kept(first: int, raw: list[str]) -> list[tuple[int, str]]:
     return [(no, line) for no, line in stripped if line and not line.startswith(COMMENT)]
 
 
-def field_counts(text: str, delimiter: str | None) -> np.ndarray | None:
-    """Fields on each non-blank line of text (vectorized over bytes); None for a multi-character delimiter."""
+def field_counts(text: str, delimiter: str | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Fields, and runs of characters that are neither blank nor the delimiter (the numbers numpy's parser
+    reads), on each non-blank line of text (vectorized over bytes); None for a multi-character delimiter."""
     if delimiter is not None and len(delimiter) != 1:
         return None
     b = np.frombuffer(text.encode(), dtype=np.uint8)
@@ -273,12 +282,13 @@ def field_counts(text: str, delimiter: str | None) -> np.ndarray | None:
     n_lines = int(line[-1]) + 1 if len(b) else 0
     space = (b == 32) | (b == 9) | (b == 13) | newline
     content = np.bincount(line[~space], minlength=n_lines) > 0
+    gap = space if delimiter is None else space | (b == ord(delimiter))
+    starts = ~gap & np.concatenate(([True], gap[:-1]))
+    runs = np.bincount(line[starts], minlength=n_lines)
     if delimiter is None:
-        starts = ~space & np.concatenate(([True], space[:-1]))
-        counts = np.bincount(line[starts], minlength=n_lines)
-    else:
-        counts = np.bincount(line[b == ord(delimiter)], minlength=n_lines) + 1
-    return counts[content]
+        return runs[content], runs[content]
+    fields = np.bincount(line[b == ord(delimiter)], minlength=n_lines) + 1
+    return fields[content], runs[content]
 
 
 def read_delimited(path: str | Path, *, unit: str = "microstrain", **options: object) -> Recording:
