@@ -32,6 +32,7 @@ from trainbridge_ros.runner import (
     scenario_metrics,
     warm_solver_cache,
 )
+from trainbridge_ros.runner.order import balanced_order, finish_time
 from trainbridge_ros.runner.workers import METRIC_COLUMNS
 from trainbridge_ros.tools import cli
 
@@ -118,6 +119,16 @@ def test_a_case_is_queued_behind_the_running_ones_and_timed_where_it_ran(tmp_pat
     assert pool.unfinished == [1, 2]  # the second was submitted while the first ran on the one slot
     slow, quick = outcome.rows
     assert slow["elapsed_s"] >= 0.5 and quick["elapsed_s"] < slow["elapsed_s"] / 2, outcome.rows
+
+
+def test_the_balanced_order_ends_the_workers_together_where_longest_first_does_not():
+    """Costs 3, 3, 2, 2, 2 on 2 workers: longest first ends at 7 (3+2+2 beside 3+2), a best split at 6 (3+3 | 2+2+2)."""
+    costs = [2.0, 3.0, 2.0, 3.0, 2.0]
+    assert finish_time(sorted(costs, reverse=True), 2) == 7.0
+    order = balanced_order(costs, 2)
+    assert sorted(order) == [0, 1, 2, 3, 4] and finish_time([costs[i] for i in order], 2) == 6.0
+    assert balanced_order(costs, 1) == [1, 3, 0, 2, 4]  # one worker: longest first
+    assert balanced_order(costs, 2) == order  # the same cases, the same order
 
 
 UNGUARDED_SWEEP = """from trainbridge_ros import api

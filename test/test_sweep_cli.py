@@ -46,3 +46,16 @@ def test_bad_input_exits_2_with_message(tmp_path):
     r = subprocess.run(cmd + ["--set", "car.bogie_mas_kg=1"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "did you mean car.bogie_mass_kg" in r.stderr
     assert not (tmp_path / "x").exists()  # nothing written on bad input
+
+
+def test_two_workers_run_the_speeds_in_a_balanced_order_and_write_them_in_speed_order(tmp_path):
+    """The speeds go to the workers in the order that ends them together (runner/order.py), not ascending;
+    sweep.csv is the one-worker run's, byte for byte."""
+    from trainbridge_ros.runner.order import balanced_order
+
+    speeds = [320.0, 340.0, 360.0, 380.0, 400.0]
+    assert balanced_order([1 / v for v in speeds], 2) != [0, 1, 2, 3, 4]
+    for workers in ("1", "2"):
+        assert main(["--speeds", "320:400:20", "--out", str(tmp_path / workers), "--workers", workers]) == 0
+    assert (tmp_path / "1" / "sweep.csv").read_bytes() == (tmp_path / "2" / "sweep.csv").read_bytes()
+    assert [float(r["speed_kmh"]) for r in csv.DictReader(open(tmp_path / "2" / "sweep.csv"))] == speeds
