@@ -97,11 +97,13 @@ def test_vehicle_node_answers_a_step_and_ignores_another_runs(ros, scenario, sys
         c = m.coupling_of(interface[0], "t", (k, nw))
         assert (c.run_id, c.index, c.ns) == (RUN, 0, 4_000_000)
         assert np.all(c.matrix > 0)  # the wheels stand on the sagging rail under their static loads
-        node.on_step(m.step_msg(m.Step(RUN, 1, k, 8_000_000)))  # sim_node orders ahead: held until step 0 is done
-        assert len(interface) == 1 and len(node.orders) == 1
-        with pytest.raises(m.ProtocolError, match=r"step 2 ordered while 2 older ones await their contact forces "
-                                                  r"\(sim_node orders at most 2 ahead\)"):
-            node.on_step(m.step_msg(m.Step(RUN, 2, k, 12_000_000)))
+        for j in range(1, m.ORDERS_AHEAD):  # sim_node orders ahead: held until step 0 is done
+            node.on_step(m.step_msg(m.Step(RUN, j, k, 4_000_000 * (j + 1))))
+        assert len(interface) == 1 and len(node.orders) == m.ORDERS_AHEAD - 1
+        with pytest.raises(m.ProtocolError, match=rf"step {m.ORDERS_AHEAD} ordered while {m.ORDERS_AHEAD} older ones "
+                                                  rf"await their contact forces \(sim_node orders at most "
+                                                  rf"{m.ORDERS_AHEAD} ahead\)"):
+            node.on_step(m.step_msg(m.Step(RUN, m.ORDERS_AHEAD, k, 4_000_000 * (m.ORDERS_AHEAD + 1))))
         with pytest.raises(m.ProtocolError, match=r"_coupling/contact: a 40 x 3 matrix .* expects k x 8"):
             node.on_contact(m.coupling_msg(m.Coupling(RUN, 0, 4_000_000, np.zeros((k, 3)))))
         x = system.wheel_x((1 + np.arange(k)) * system.dt)
@@ -109,11 +111,14 @@ def test_vehicle_node_answers_a_step_and_ignores_another_runs(ros, scenario, sys
         with pytest.raises(m.ProtocolError, match="wheel positions of step 0 differ from this scenario's by 0.01 m"):
             node.on_contact(m.coupling_msg(m.Coupling(RUN, 0, 4_000_000, shifted)))
         assert acks == []
-        held = np.hstack([x, np.tile(system.vehicle.static_loads, (k, 1))])
-        node.on_contact(m.coupling_msg(m.Coupling(RUN, 0, 4_000_000, held)))
-        # the answer, then at once the free response of the order held
-        assert [m.ack_of(a, "t").ns for a in acks] == [4_000_000]
-        assert [m.coupling_of(i, "t", (k, nw)).index for i in interface] == [0, 1] and node.pending == (1, k)
+        for j in range(m.ACK_EVERY):
+            x = system.wheel_x((1 + j * k + np.arange(k)) * system.dt)
+            held = np.hstack([x, np.tile(system.vehicle.static_loads, (k, 1))])
+            node.on_contact(m.coupling_msg(m.Coupling(RUN, j, 4_000_000 * (j + 1), held)))
+            # at once the free response of the next order held; the answer on every ACK_EVERY-th step only
+            assert [m.coupling_of(i, "t", (k, nw)).index for i in interface] == list(range(j + 2))
+            assert node.pending == (j + 1, k)
+            assert [m.ack_of(a, "t").ns for a in acks] == ([4_000_000 * m.ACK_EVERY] if j == m.ACK_EVERY - 1 else [])
     finally:
         node.destroy_node()
 
@@ -162,7 +167,7 @@ def test_nodes_of_one_process_exchange_a_coupling_step_by_call_and_still_publish
         intra.publish(step_topic, m.step_msg(m.Step(RUN, 0, k, 4_000_000)))
         assert intra.run_pending() and not intra.pending
         # the chain ran in publication order: order -> free response -> forces and deck -> train and gauges
-        assert [(a.role, a.ns) for a in acks] == [(m.Role.VEHICLE, 4_000_000)]  # the bridge's and gauges' implied
+        assert acks == []  # the participants answer every ACK_EVERY-th step, which stands for those before it
         # a message goes to DDS only while a DDS reader is matched, and none is: the outputs' readers come and
         # go, and the protocol's history is for participants in other processes, which there are none of
         assert {name: len(sent) for name, sent in published.items()} == {
@@ -171,10 +176,14 @@ def test_nodes_of_one_process_exchange_a_coupling_step_by_call_and_still_publish
         assert not intra.run_pending()
         listen(gauges, bridge.deflection_pub)
         listen(gauges, bridge.contact_pub)  # `ros2 topic echo --include-hidden-topics /_coupling/contact`
-        intra.publish(step_topic, m.step_msg(m.Step(RUN, 1, k, 8_000_000)))
-        assert intra.run_pending()  # an outside reader gets every one from then on
+        for j in range(1, m.ACK_EVERY):
+            intra.publish(step_topic, m.step_msg(m.Step(RUN, j, k, 4_000_000 * (j + 1))))
+            assert intra.run_pending()  # an outside reader gets every one from then on
+        n = m.ACK_EVERY - 1
         assert {name: len(sent) for name, sent in published.items()} == {
-            "interface_pub": 0, "contact_pub": 1, "deflection_pub": 1, "strain_pub": 0}
+            "interface_pub": 0, "contact_pub": n, "deflection_pub": n, "strain_pub": 0}
+        # the train's answer stands for the bridge's, the monitor's (absent here) for the gauges'
+        assert [(a.role, a.ns) for a in acks] == [(m.Role.VEHICLE, 4_000_000 * m.ACK_EVERY)]
     finally:
         for node in nodes:
             node.destroy_node()

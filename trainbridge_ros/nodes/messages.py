@@ -45,12 +45,15 @@ class Role(IntEnum):
         return f"{self.name.lower()}_node"
 
 
-# sim_node orders step N + ORDERS_AHEAD once the train has answered step N: the train finds its next order
-# waiting when it answers, and sim_node's own two deliveries leave the train and bridge's critical path
-ORDERS_AHEAD = 2
+# a participant answers every ACK_EVERY-th coupling step (and the last): each node takes its inputs in order,
+# so an answer to step N stands for every step before it, and three of four deliveries to sim_node go
+ACK_EVERY = 4
+# sim_node orders step N + ORDERS_AHEAD once the train has answered step N (or a later one): the train finds
+# its next order waiting when it answers, and sim_node's deliveries leave the train and bridge's critical path
+ORDERS_AHEAD = ACK_EVERY + 1
 # and once the gauges and the monitor, which feed nothing back, have answered step N - SINK_LAG_STEPS: they work
-# on one step while the train and the bridge compute the next (the machine's two cores on both at once)
-SINK_LAG_STEPS = 1
+# on earlier steps while the train and the bridge compute the next (the machine's two cores on both at once)
+SINK_LAG_STEPS = ACK_EVERY
 
 
 class AckKind(IntEnum):

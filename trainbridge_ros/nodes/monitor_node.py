@@ -103,7 +103,9 @@ class MonitorNode(Participant):
         self.deck_acceleration = DeckAccelerationCheck.of_scenario(sc)
         self.every = sc["monitor.publish_every"]
         self.lag_ns = RELEASE_LAG_STEPS * sc["coupling.substeps"] * round(system.dt * 1e9)
-        self.seen: dict[int, set[str]] = {}
+        self.seen: dict[int, set[str]] = {}  # stamp -> topics in, for the steps not yet complete
+        self.complete: set[int] = set()  # steps complete while an earlier one is not
+        self.answering = 0  # the first coupling step not complete
         every = sc["gauges.output_every"]  # the gauges' rate, as strain_gauge_node counts its deflections
         self.strain_due = {ns for i, ns in enumerate(self.stamps) if (i + 1) % every == 0}
         # the monitor's answer stands for the gauges' on those steps: if their strain does not come, it says so
@@ -235,8 +237,13 @@ class MonitorNode(Participant):
         del self.seen[ns]
         if self.awaiting_strain is not None and self.awaiting_strain[0] == ns:
             self.awaiting_strain = None
-        if not self.failure:
-            self.ack(ns)
+        # an answer stands for every step before it: steps are answered in order, once all before are in too
+        self.complete.add(ns)
+        while self.answering < len(self.stamps) and self.stamps[self.answering] in self.complete:
+            self.complete.remove(self.stamps[self.answering])
+            if not self.failure:
+                self.ack(self.stamps[self.answering])
+            self.answering += 1
 
     def _report_missing_strain(self) -> None:
         if self.awaiting_strain is not None and time.monotonic() - self.awaiting_strain[1] >= STRAIN_WAIT_S:

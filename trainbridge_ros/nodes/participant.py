@@ -27,6 +27,7 @@ from ..model.system import System, build_system
 from . import topics
 from .intra_process import IntraProcess, local_subscribers, publish
 from .messages import (
+    ACK_EVERY,
     Ack,
     AckKind,
     ProtocolError,
@@ -47,6 +48,12 @@ def step_end_stamps(system: System, substeps: int) -> list[int]:
     """Sim time [ns] at the end of every coupling step of the run, in order."""
     dt_ns = round(system.dt * 1e9)
     return [int(s) * dt_ns for s in np.cumsum(coupling_steps(system.n_steps, substeps))]
+
+
+def answered_at(j: int, n_blocks: int) -> int:
+    """The first coupling step at or after step j (of n_blocks) that the participants answer: every
+    ACK_EVERY-th and the last; its answer stands for step j."""
+    return min(n_blocks - 1, j + (-(j + 1)) % ACK_EVERY)
 
 
 def publishers_on(node: Node, name: str) -> str:
@@ -96,6 +103,8 @@ class Participant(Node):
         self.failure: str | None = None  # set when this node cannot go on: the run stops (exit 1)
         self.ignored = 0  # protocol messages of other runs
         self.stamps = step_end_stamps(self.system, self.scenario["coupling.substeps"])
+        n = len(self.stamps)
+        self.answered = {ns for j, ns in enumerate(self.stamps) if answered_at(j, n) == j}  # the steps ack() sends
         self.arrived: dict[str, int] = {}  # topic -> data messages accepted so far
         self.create_subscription(String, topics.RUN, self._on_announcement, topics.LATCHED)
 
@@ -180,7 +189,10 @@ class Participant(Node):
         """Release resources on any exit (normal, error, Ctrl-C); must be safe to call twice."""
 
     def ack(self, ns: int, kind: AckKind = AckKind.STEP) -> None:
-        """Tell sim_node this participant has finished the step stamped ns (or the end)."""
+        """Tell sim_node this participant has finished the step stamped ns, and so every step before it (sent
+        on the answered steps only: see answered_at), or the end."""
+        if kind == AckKind.STEP and ns not in self.answered:
+            return
         ack = Ack(self.run_id, self.role, kind, ns)
         if self.intra is not None:
             self.intra.acknowledge(ack)

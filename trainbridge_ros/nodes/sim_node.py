@@ -57,7 +57,7 @@ from .messages import (
 )
 from .monitor_node import MonitorNode
 from .params import as_json, check_same_scenario, declare_scenario
-from .participant import RUN_ID, Participant, decode, publishers_on, step_end_stamps
+from .participant import RUN_ID, Participant, answered_at, decode, publishers_on, step_end_stamps
 from .runtime import (
     EXIT_CONFIG,
     EXIT_FAILED,
@@ -87,7 +87,7 @@ PARTICIPANTS: dict[Role, type[Participant]] = {Role.BRIDGE: BridgeNode, Role.VEH
 STEP_ROLES = frozenset({Role.VEHICLE, Role.STRAIN_GAUGE, Role.MONITOR})
 IMPLIED = {Role.VEHICLE: Role.BRIDGE, Role.MONITOR: Role.STRAIN_GAUGE}  # role -> the role its answer can stand for
 # step N + ORDERS_AHEAD is ordered once the train has answered step N and the gauges and the monitor step
-# N - SINK_LAG_STEPS (messages.py)
+# N - SINK_LAG_STEPS, each by that step's answer or a later one's (every ACK_EVERY-th step is answered: messages.py)
 CHAIN_ROLES = frozenset({Role.VEHICLE})
 SINK_ROLES = STEP_ROLES - CHAIN_ROLES
 GRACE_S = 0.3  # spin after the end so the last messages reach the bag
@@ -342,22 +342,29 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
         """The gauges answer step j themselves unless they publish its strain (strain_gauge_node's count)."""
         return SINK_ROLES - {Role.STRAIN_GAUGE} if (j + 1) % every == 0 else SINK_ROLES
 
+    def wait_answers(wanted: dict[int, frozenset[Role]]) -> None:
+        """Until every coupling step j in wanted has been answered by its roles (and so every step before)."""
+        graph.wait_acks({(AckKind.STEP, stamps[j]): (roles, label(j)) for j, roles in wanted.items()}, timeout)
+
     step, next_report = 0, 0.1
+    train_done = sinks_done = -1  # the last coupling step the train, and the gauges and the monitor, answered
     for index, n in enumerate(blocks):
         end_ns = stamps[index]
         if pace.factor > 0:
             due = pace.due(step * system.dt)
             graph.spin_until(lambda due=due: time.monotonic() >= due, timeout, lambda: "")
-        # before step i: the train has answered step i - ORDERS_AHEAD, the sinks step i - ORDERS_AHEAD - SINK_LAG_STEPS
-        train, sinks = index - ORDERS_AHEAD, index - ORDERS_AHEAD - SINK_LAG_STEPS
-        due_now = {}
-        if train >= 0:
-            due_now[(AckKind.STEP, stamps[train])] = (CHAIN_ROLES, label(train))
-        if sinks >= 0:
-            due_now[(AckKind.STEP, stamps[sinks])] = (sinks_of(sinks), label(sinks))
-        graph.wait_acks(due_now, timeout)
-        if sinks >= 0:
-            sim.acks.pop((AckKind.STEP, stamps[sinks]))  # every role due has answered it
+        # before step i: the train has answered step i - ORDERS_AHEAD, the sinks step i - ORDERS_AHEAD -
+        # SINK_LAG_STEPS, each by that step's answer or a later one's (answered_at)
+        wanted: dict[int, frozenset[Role]] = {}
+        if index - ORDERS_AHEAD > train_done:
+            train_done = answered_at(index - ORDERS_AHEAD, len(blocks))
+            wanted[train_done] = CHAIN_ROLES
+        if index - ORDERS_AHEAD - SINK_LAG_STEPS > sinks_done:
+            sinks_done = answered_at(index - ORDERS_AHEAD - SINK_LAG_STEPS, len(blocks))
+            wanted[sinks_done] = wanted.get(sinks_done, frozenset()) | sinks_of(sinks_done)
+        wait_answers(wanted)
+        if sinks_done in wanted:
+            sim.acks.pop((AckKind.STEP, stamps[sinks_done]))  # every role due has answered it (the train before)
         clock, order = Clock(clock=stamp(end_ns)), step_msg(Step(sim.run_id, index, n, end_ns))
         publish(graph.intra, sim.clock_pub, clock)  # first: no message of the step is ahead of it
         publish(graph.intra, sim.step_pub, order)
@@ -370,10 +377,10 @@ def run_graph(graph: Graph, sim: SimNode) -> dict:
             log_info(log, f"{100 * step / system.n_steps:3.0f} %  t = {t:.3f} s  {pace.describe(t)}")
             sim.check_alone()
             next_report += 0.1
-    # the steps still unanswered: every role due on each
-    last = range(max(0, len(blocks) - ORDERS_AHEAD - SINK_LAG_STEPS), len(blocks))
-    graph.wait_acks({(AckKind.STEP, stamps[j]): (sinks_of(j) | (CHAIN_ROLES if j >= len(blocks) - ORDERS_AHEAD
-                                                                else frozenset()), label(j)) for j in last}, timeout)
+    # the answers still due: every role's on each step answered after the last one waited for
+    last = {j: sinks_of(j) | (CHAIN_ROLES if j > train_done else frozenset())
+            for j in range(sinks_done + 1, len(blocks)) if answered_at(j, len(blocks)) == j}
+    wait_answers(last)
     for j in last:
         sim.acks.pop((AckKind.STEP, stamps[j]))
     wall = time.monotonic() - pace.t0
