@@ -34,6 +34,11 @@ def child_pid(proc: subprocess.Popen, name: str) -> int:
     raise AssertionError(f"no {name} child of sim_node: {node_processes()}")
 
 
+# paced at half real time, the 5.9 s pass lasts about 12 s of wall time however fast the graph runs, so the
+# fault, 6 s after the bag appears, meets the run under way
+UNDER_WAY = ("sim.mode:=multi_process", "train.speed_kmh:=40.0", "sim.real_time_factor:=0.5")
+
+
 def _wait_for_progress(proc, bag_dir, seconds=60):
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
@@ -46,7 +51,7 @@ def _wait_for_progress(proc, bag_dir, seconds=60):
 
 
 def test_participant_that_dies_stops_the_run(tmp_path):
-    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0")
+    proc = start_sim(tmp_path, *UNDER_WAY)
     _wait_for_progress(proc, tmp_path)
     os.kill(child_pid(proc, "vehicle_node"), signal.SIGKILL)
     code, _, err = finish(proc, 60)
@@ -58,7 +63,7 @@ def test_participant_that_dies_stops_the_run(tmp_path):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupt_stops_every_node_and_closes_the_bag(tmp_path, sig):
-    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0")
+    proc = start_sim(tmp_path, *UNDER_WAY)
     _wait_for_progress(proc, tmp_path)
     proc.send_signal(sig)
     code, _, err = finish(proc, 60)
@@ -68,7 +73,7 @@ def test_interrupt_stops_every_node_and_closes_the_bag(tmp_path, sig):
 
 
 def test_hung_participant_times_out_naming_it(tmp_path):
-    proc = start_sim(tmp_path, "sim.mode:=multi_process", "train.speed_kmh:=40.0", "sim.participant_timeout_s:=3.0")
+    proc = start_sim(tmp_path, *UNDER_WAY, "sim.participant_timeout_s:=3.0")
     _wait_for_progress(proc, tmp_path)
     pid = child_pid(proc, "strain_gauge_node")
     os.kill(pid, signal.SIGSTOP)

@@ -248,10 +248,16 @@ def wait_for_readers(nodes: Sequence[object], budget_s: float = ACKED_WAIT_S) ->
                 pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
 
 
+def closing() -> None:
+    """From here on a stop signal only sets the flag: a Ctrl-C (a second one, or one after the run's end) must
+    not cut the closing of the children and the bag short."""
+    _Stop.deferred = True
+
+
 def teardown(executor: EventsExecutor | None, nodes: Sequence[Closable]) -> None:
     """As ros2/examples composed.py: close what the nodes hold, shut the executor down, destroy every node;
     outside readers get the last samples first (wait_for_readers)."""
-    _Stop.deferred = True  # a second Ctrl-C must not cut the bag's close short
+    closing()
     wait_for_readers(nodes)
     for node in nodes:
         node.close()

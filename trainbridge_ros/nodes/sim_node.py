@@ -68,6 +68,7 @@ from .runtime import (
     UsageError,
     check_stop,
     child_environment,
+    closing,
     init_ros,
     log_info,
     make_executor,
@@ -284,6 +285,7 @@ class Graph:
 
     def close(self) -> None:
         """Stop the children, then tear down as ros2/examples composed.py; repair a bag a dead monitor left."""
+        closing()
         for proc in self.children.values():
             if proc.poll() is None:
                 proc.send_signal(signal.SIGTERM)
