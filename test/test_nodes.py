@@ -152,20 +152,6 @@ def test_bridge_node_answers_the_free_response_with_forces_and_the_deck(ros, sce
         node.destroy_node()
 
 
-def test_intra_process_serves_a_first_subscription_ahead_and_a_deferred_call_last():
-    intra, calls = IntraProcess(lambda ack: None), []
-    intra.subscribe("/a", lambda msg: calls.append(("a", msg)))
-    intra.subscribe("/b", lambda msg: calls.append(("b", msg)), first=True)  # the bridge's free wheel response
-    intra.subscribe("/b", lambda msg: calls.append(("b2", msg)), first=True)
-    intra.publish("/a", 1)
-    intra.publish("/a", 2)
-    intra.publish("/b", 3)  # ahead of both, its two subscribers in the order subscribed
-    intra.defer(lambda arg: calls.append(("deferred", arg)), 4)
-    intra.publish("/a", 5)
-    assert intra.subscribers("/b") == 2 and intra.run_pending()
-    assert calls == [("b", 3), ("b2", 3), ("a", 1), ("a", 2), ("deferred", 4), ("a", 5)]
-
-
 def test_nodes_of_one_process_exchange_a_coupling_step_by_call_and_still_publish_it(ros, scenario, system):
     acks: list[m.Ack] = []
     intra = IntraProcess(acks.append)

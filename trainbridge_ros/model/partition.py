@@ -66,7 +66,7 @@ def forced_vehicle_steps(n_steps: int, c: core.Coefficients, vo: core.VehicleOpe
             out_body_acc[m, k] = vs.zdd[vo.body_dofs[k]]
 
 
-@nb.njit(cache=True, nogil=True)  # nogil: in one process bridge_node runs it beside the other nodes' Python
+@nb.njit(cache=True)
 def coupled_structure_steps(step0: int, n_steps: int, c: core.Coefficients, so: core.StructureOperators,
                             vo: core.VehicleOperators, wheels: core.Wheels, z_free: np.ndarray,
                             ss: core.StructureState, p: np.ndarray, p_older: np.ndarray, dv: core.VehicleState,

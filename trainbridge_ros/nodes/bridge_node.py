@@ -3,14 +3,12 @@ the deck deflection and acceleration."""
 
 from __future__ import annotations
 
-from concurrent.futures import Future, ThreadPoolExecutor
-
 import numpy as np
 from sensor_msgs.msg import JointState, PointCloud2
 
 from ..bagfiles.cdr import serialize
 from ..model.deck_points import deck_points
-from ..model.partition import BridgePartition, BridgeStep
+from ..model.partition import BridgePartition
 from . import topics
 from .messages import (
     Coupling,
@@ -54,10 +52,7 @@ class BridgeNode(Participant):
         # created last: a monitor that has matched it has discovered the four publishers above (their QoS goes
         # into the bag's metadata)
         self.record_pub = self.create_publisher(PointCloud2, topics.BRIDGE_RECORD, topics.PROTOCOL)
-        # in sim_node's process the compiled step runs in a thread of its own (it releases the GIL), so that the
-        # gauges and the monitor take the step before on the other core meanwhile (intra_process.py)
-        self.worker = ThreadPoolExecutor(1, "bridge_step") if self.intra is not None else None
-        self.subscribe(JointState, topics.INTERFACE, self.on_interface, topics.PROTOCOL, first=True)
+        self.subscribe(JointState, topics.INTERFACE, self.on_interface, topics.PROTOCOL)
         # the train and the gauges; the monitor takes the four by call in sim_node's process, else as one record
         self.ready([(self.contact_pub, 1), (self.deflection_pub, 1)]
                    + ([(self.record_pub, 1)] if self.intra is None else []))
@@ -75,22 +70,12 @@ class BridgeNode(Participant):
         if n != expected:
             raise ProtocolError(f"{self.full(topics.INTERFACE)}: step {interface.index} with {n} sub-steps where "
                                 f"this run's has {expected}; {self.publishers_on(topics.INTERFACE)}")
-        if self.worker is None:
-            self.publish_step(interface, self.part.advance(interface.matrix))
-        else:
-            self.intra.defer(self.publish_step_of, (interface, self.worker.submit(self.part.advance, interface.matrix)))
-
-    def publish_step_of(self, step: tuple[Coupling, Future]) -> None:
-        """publish_step once the coupling step computed in the worker thread is done (its error raised here)."""
-        self.publish_step(step[0], step[1].result())
-
-    def publish_step(self, interface: Coupling, out: BridgeStep) -> None:
-        """The contact forces (first: the train waits for them), then the deck."""
-        n = len(interface.matrix)
-        t = (self.part.step - n + 1 + np.arange(n)) * self.system.dt  # sim time of every sub-step [s]
+        step0 = self.part.step
+        out = self.part.advance(interface.matrix)
+        t = (step0 + 1 + np.arange(n)) * self.system.dt  # sim time of every sub-step [s]
         x = self.system.wheel_x(t)
         ns, last = interface.ns, out.deck[-1]
-        sent = ((self.contact_pub, coupling_msg(Coupling(self.run_id, interface.index, ns,
+        sent = ((self.contact_pub, coupling_msg(Coupling(self.run_id, interface.index, ns,  # first: the train waits
                                                          np.hstack([x, out.wheel_loads])))),
                 (self.deflection_pub, deflection_msg(ns, self.deck_names, Deflection(ns, last[:, 0], last[:, 2],
                                                                                      last[:, 1]))),
@@ -103,10 +88,6 @@ class BridgeNode(Participant):
             self.record_pub.publish(record_msg(ns, {topic: serialize(msg, msgtype(type(msg))) for topic, (_, msg) in
                                                     zip(topics.RECORDS[topics.BRIDGE_RECORD], sent, strict=True)}))
         # no acknowledgement of the step: the train's, which follows these contact forces, stands for it
-
-    def close(self) -> None:
-        if self.worker is not None:
-            self.worker.shutdown()  # waits for a coupling step still running
 
 
 def main(args: list[str] | None = None) -> int:

@@ -6,10 +6,7 @@ the process that need it, the monitor included, get the same message object by a
 delivery, and the acknowledgements go to sim_node by a call. A DDS delivery in one process costs a hand-over to the
 middleware's threads and back (about 0.2 ms per message on this 2-core machine under load), which was most
 of the graph's overhead per coupling step. Deliveries are queued and run by sim_node's loop in the order
-published, one callback at a time, never inside the publisher's own callback; a subscription made `first`
-(the bridge's, to the train's free response: the critical path) goes ahead of the deliveries queued, and
-a node may `defer` the rest of its work to the end of the queue (the bridge: while its compiled step runs
-on the other core, the gauges and the monitor take the step before).
+published, one callback at a time, never inside the publisher's own callback.
 """
 
 from __future__ import annotations
@@ -34,24 +31,18 @@ class IntraProcess:
     def __init__(self, acknowledge: Callable[[Ack], None]) -> None:
         self.acknowledge = acknowledge
         self.callbacks: dict[str, list[Callable[[object], None]]] = {}
-        self.first: dict[str, list[Callable[[object], None]]] = {}  # served ahead of the queued deliveries
         self.pending: deque[tuple[Callable[[object], None], object]] = deque()
 
-    def subscribe(self, topic: str, callback: Callable[[object], None], first: bool = False) -> None:
-        (self.first if first else self.callbacks).setdefault(topic, []).append(callback)
+    def subscribe(self, topic: str, callback: Callable[[object], None]) -> None:
+        self.callbacks.setdefault(topic, []).append(callback)
 
     def subscribers(self, topic: str) -> int:
         """Local subscribers of the topic: the DDS subscriptions its publisher must not wait for."""
-        return len(self.callbacks.get(topic, ())) + len(self.first.get(topic, ()))
+        return len(self.callbacks.get(topic, ()))
 
     def publish(self, topic: str, msg: object) -> None:
         """Queue msg for every local subscriber of the topic (the caller has published it on DDS too)."""
-        self.pending.extendleft((callback, msg) for callback in reversed(self.first.get(topic, ())))
         self.pending.extend((callback, msg) for callback in self.callbacks.get(topic, ()))
-
-    def defer(self, callback: Callable[[object], None], arg: object) -> None:
-        """Queue callback(arg) after every delivery queued so far."""
-        self.pending.append((callback, arg))
 
     def run_pending(self) -> bool:
         """Run the queued deliveries, and those they queue, in order; whether there were any."""

@@ -199,12 +199,10 @@ class Participant(Node):
         else:
             self.ack_pub.publish(ack_msg(ack))
 
-    def subscribe(self, msg_type: type, topic: str, callback: Callable[[Any], None], qos: QoSProfile,
-                  first: bool = False) -> None:
-        """A subscription to a topic the nodes of sim_node's process publish: by call in that process (first:
-        ahead of the deliveries queued there), else DDS."""
+    def subscribe(self, msg_type: type, topic: str, callback: Callable[[Any], None], qos: QoSProfile) -> None:
+        """A subscription to a topic the nodes of sim_node's process publish: by call in that process, else DDS."""
         if self.intra is not None:
-            self.intra.subscribe(self.full(topic), callback, first)
+            self.intra.subscribe(self.full(topic), callback)
         else:
             self.create_subscription(msg_type, topic, callback, qos)
 
