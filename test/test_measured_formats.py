@@ -1,5 +1,8 @@
 """Text exports as DAQs write them: layouts, time columns, dropouts, and each malformed input as exit 2."""
 
+import errno
+import os
+
 import numpy as np
 import pytest
 from measured_helpers import raw_export, short_export, stop_after_first_block
@@ -165,6 +168,30 @@ def test_ctrl_c_during_import_exits_130_and_leaves_nothing(tmp_path, monkeypatch
     assert import_strain.main([str(p), "--out", str(out)]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert not out.exists() and not list((tmp_path / "o").glob(".import-*"))
+
+
+def test_a_full_disk_during_import_exits_1_naming_the_bag_and_leaves_nothing(tmp_path, monkeypatch, capsys):
+    """Tried on a 300 kB tmpfs: exit 2 (bad input) with only "[Errno 28] No space left on device"; the input was
+    fine and the bag is what failed. Nothing is left either way."""
+    p = short_export(tmp_path / "long.csv")
+
+    def disk_full() -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    stop_after_first_block(monkeypatch, disk_full)
+    out = tmp_path / "o" / "bag"
+    assert import_strain.main([str(p), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert f"writing {out}: No space left on device; nothing written" in err
+    assert not out.exists() and not list((tmp_path / "o").glob(".import-*"))
+
+
+def test_an_out_that_cannot_be_created_exits_2_before_work(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    p = short_export(tmp_path / "long.csv")
+    assert import_strain.main([str(p), "--out", str(blocker / "bag")]) == 2
+    assert "cannot create a bag here" in capsys.readouterr().err and blocker.read_text() == "not a folder"
 
 
 @pytest.mark.parametrize("header,unit_row", [("t;SG1;SG2", "ms;µm/m;µm/m"), ("Time [ms];SG1;SG2", None),

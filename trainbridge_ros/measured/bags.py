@@ -132,8 +132,11 @@ def write_strain_bag(names: list[str], blocks: Iterable[tuple[np.ndarray, np.nda
     out = Path(out)
     if out.exists():
         raise MeasuredDataError(out, "already exists; choose another --out")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".import-", dir=out.parent))
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".import-", dir=out.parent))
+    except OSError as exc:  # a place the bag cannot go: bad input, before any work
+        raise MeasuredDataError(out, f"cannot create a bag here: {exc.strerror or exc}") from exc
     bag = tmp / "bag"
     count = 0
     try:

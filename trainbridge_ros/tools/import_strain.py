@@ -129,9 +129,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("import_strain: interrupted; nothing written", file=sys.stderr)
         return ExitCode.INTERRUPTED
-    except (MeasuredDataError, OSError) as exc:
+    except MeasuredDataError as exc:
         print(f"import_strain: error: {exc}", file=sys.stderr)
         return ExitCode.BAD_INPUT
+    except OSError as exc:  # writing the bag (a full disk): it failed, the input was fine
+        print(f"import_strain: error: writing {a.out}: {exc.strerror or exc}; nothing written", file=sys.stderr)
+        return ExitCode.FAILED
     gaps = [f"{n}: {d['dropouts']} dropouts in {d['gaps']} gaps" for n, d in summary["dropouts"].items()
             if d["dropouts"]]
     print(f"import_strain: {summary['samples']} samples of {', '.join(summary['names'])} at "
