@@ -106,3 +106,16 @@ def test_ctrl_c_while_a_ros_executable_imports_exits_130_without_a_traceback(tmp
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == ExitCode.INTERRUPTED and "Traceback" not in err, err
+
+
+def test_a_full_disk_a_verb_does_not_catch_exits_1_naming_the_file(monkeypatch, capsys):
+    """Tried on a 40 kB tmpfs: `trainbridge assess` ended in a traceback out of its assessment.json write."""
+    import errno
+
+    def full_disk(args: list[str]) -> int:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), "out/assessment.json")
+
+    monkeypatch.setattr(cli, "verb_function", lambda verb: full_disk)
+    assert cli.main(["assess", "--max-line-speed-kmh", "120"]) == ExitCode.FAILED
+    err = capsys.readouterr().err
+    assert "trainbridge assess: error: No space left on device: out/assessment.json" in err and "Traceback" not in err

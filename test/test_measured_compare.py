@@ -203,3 +203,30 @@ def test_non_finite_or_negative_options_exit_2_naming_the_option(tmp_path, capsy
         compare_tool.main(["--measured", str(tmp_path / "m"), "--simulated", str(tmp_path / "s"),
                            f"{option}={value}", "--out", str(tmp_path / "o")])
     assert exc.value.code == 2 and f"argument {option}" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("failing", ["compare.json", "compare.png"])
+def test_a_full_disk_while_writing_exits_1_naming_the_file_and_what_was_written(tmp_path, sim_bag, capsys,
+                                                                               monkeypatch, failing):
+    """Tried on a 60 kB tmpfs: a traceback out of savefig, exit 1, compare.json beside no compare.png."""
+    import errno
+
+    from trainbridge_ros import atomic_files
+
+    real = atomic_files.replace_atomically
+
+    def full_at(path, write, durable=True):
+        if Path(path).name == failing:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        real(path, write, durable)
+
+    monkeypatch.setattr(atomic_files, "replace_atomically", full_at)
+    out = tmp_path / "cmp"
+    code = compare_tool.main(["--measured", str(imported(tmp_path, "catman")), "--simulated", str(sim_bag),
+                              *SCENARIO, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err
+    assert f"No space left on device: {out / failing}" in err
+    written = "compare.json was written, compare.png not" if failing == "compare.png" else "nothing written"
+    assert written in err and not (out / "compare.png").exists()
+    assert (out / "compare.json").exists() == (failing == "compare.png")

@@ -94,6 +94,10 @@ def main(argv: list[str] | None = None) -> int:
         return int(verb_main(rest))
     except KeyboardInterrupt:
         return ExitCode.INTERRUPTED
+    except OSError as exc:  # what a verb did not catch: its outputs (a full disk); each file is whole or absent
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"trainbridge {verb}: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return ExitCode.FAILED
     finally:
         signal.signal(signal.SIGTERM, previous)
 

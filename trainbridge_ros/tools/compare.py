@@ -145,11 +145,18 @@ def main(argv: list[str] | None = None) -> int:
                             if k in meas.metadata},
         "command": ["compare", *(argv if argv is not None else sys.argv[1:])], "versions": versions(),
         "channels": report}
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "compare.json", document)
-    from .plots import comparison_panels  # matplotlib after the large arrays are done with: a lower peak RSS
+    written = []
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "compare.json", document)
+        written.append("compare.json")
+        from .plots import comparison_panels  # matplotlib after the large arrays are done with: a lower peak RSS
 
-    comparison_panels(panels, out / "compare.png")
+        comparison_panels(panels, out / "compare.png")
+    except OSError as exc:  # a full disk: each file is whole or absent (atomic_files.py); say which is there
+        done = f"{written[0]} was written, compare.png not" if written else "nothing written"
+        print(f"compare: error: {exc.strerror or exc}: {exc.filename or out}; {done}", file=sys.stderr)
+        return ExitCode.FAILED
     for name, r in report.items():
         print(f"compare: {name} vs {r['simulated_channel']}: {headline(r)}")
     print(f"compare: wrote {out}/compare.json and compare.png")
