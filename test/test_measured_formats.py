@@ -11,6 +11,7 @@ from trainbridge_ros.measured.bags import read_strain
 from trainbridge_ros.measured.delimited import DelimitedReader, read_delimited
 from trainbridge_ros.measured.recording import MeasuredDataError
 from trainbridge_ros.measured.textlayout import SNIFF_LINES
+from trainbridge_ros.measured.units import Bridge, ChannelUnit
 from trainbridge_ros.tools import import_strain
 
 T = np.arange(5) * 0.001
@@ -313,3 +314,26 @@ def test_an_empty_cell_and_a_space_grouped_one_in_one_block_shift_no_value(tmp_p
     p.write_text("SG1;SG2\n" + "\n".join(rows) + "\n")
     with pytest.raises(MeasuredDataError, match="digits grouped by a thousands separator"):
         read_delimited(p, time_column=None, rate_hz=1000.0)
+
+
+def test_a_unit_in_brackets_after_the_header_name_is_the_channels_unit(tmp_path, capsys):
+    """'DMS 1 [mV/V]' with no unit row: the bridge output 0.8121 mV/V was read as 0.8121 microstrain, exit 0
+    (1547 microstrain at a quarter bridge, k = 2.1). Other words in brackets are not units; a bracket unit this
+    tool does not convert is refused, as in a unit row, and so is one that contradicts the unit row."""
+    p = tmp_path / "bracket.csv"
+    p.write_text("Zeit [s];DMS 1 [mV/V];DMS 2 (pier 2)\n" + "".join(
+        f"{t:.3f};{0.8121 + 1e-4 * k:.4f};{1534.2 + k:.1f}\n".replace(".", ",") for k, t in enumerate(T)))
+    reader = DelimitedReader(p)
+    assert reader.units_in_file == ["mV/V", None] and reader.names == ["DMS 1 [mV/V]", "DMS 2 (pier 2)"]
+    out = tmp_path / "bag"
+    assert import_strain.main([str(p), "--out", str(out), "--gauge-factor", "2.1", "--bridge", "quarter"]) == 0
+    strain = read_strain(out).strain
+    quarter = ChannelUnit("mV/V", 2.1, Bridge.QUARTER).to_strain(np.array([0.8121]))[0]  # units.py's equation
+    assert strain[0, 0] == pytest.approx(quarter, rel=1e-12) and quarter == pytest.approx(1549e-6, rel=1e-3)
+    assert strain[0, 1] == pytest.approx(1534.2e-6, rel=1e-12)
+    p.write_text("t;SG1 [µV/V]\n0,000;1,0\n0,001;1,1\n")
+    assert import_strain.main([str(p), "--out", str(tmp_path / "b2")]) == 2
+    assert "unit 'µV/V' the file gives is not one this tool converts" in capsys.readouterr().err
+    p.write_text("t;SG1 [mV/V]\ns;µm/m\n0,000;1,0\n0,001;1,1\n")
+    with pytest.raises(MeasuredDataError, match="its name says 'mV/V' but the unit row says 'µm/m'"):
+        DelimitedReader(p)

@@ -27,7 +27,7 @@ from .textlayout import (
     parse_datetime,
     sniff,
 )
-from .units import ChannelUnit
+from .units import ChannelUnit, unit_from_label, unit_label_in_name
 
 BLOCK_ROWS = 20000
 
@@ -69,10 +69,21 @@ class DelimitedReader:
         self.layout: TextLayout = sniff(self.path, head, delimiter=delimiter, decimal=decimal,
                                         time_column=time_column, time_unit=time_unit)
         self.columns, self.names = self._select(columns, names)
-        self.units_in_file = [self.layout.unit_row[c] if self.layout.unit_row else None for c in self.columns]
+        self.units_in_file = [self._unit_in_file(c) for c in self.columns]
         self.start_ns: int | None = None  # epoch ns of the first sample, when the time column says it
         self._t0: float | int | None = None
         self._in_ns = self.layout.time_kind in (TimeKind.EPOCH_NS, TimeKind.DATETIME)
+
+    def _unit_in_file(self, column: int) -> str | None:
+        """The unit label the file gives a column: its unit-row cell, else a unit in brackets after its header
+        name ('DMS 1 [mV/V]': read as microstrain, 0.81 mV/V was 0.81 µε, exit 0); both must agree."""
+        lay = self.layout
+        row = lay.unit_row[column] if lay.unit_row else None
+        named = unit_label_in_name(lay.header[column]) if lay.header and len(lay.header) == lay.n_fields else None
+        if row and named and unit_from_label(row) != unit_from_label(named):
+            raise MeasuredDataError(self.path, f"column {lay.header[column]!r}: its name says {named!r} but the unit "
+                                               f"row says {row!r}; give --unit with the channel's real unit")
+        return row or named
 
     def _lines(self) -> Iterator[tuple[int, str]]:
         """(1-based line number, stripped text) of every line that is neither blank nor a comment."""

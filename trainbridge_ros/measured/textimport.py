@@ -68,7 +68,7 @@ def channel_units(path: object, names: list[str], units_in_file: list[str | None
         if entry is None and from_file:
             entry = unit_from_label(from_file)
             if entry is None:
-                raise MeasuredDataError(path, f"channel {name}: unit {from_file!r} of the file's unit row is not one "
+                raise MeasuredDataError(path, f"channel {name}: unit {from_file!r} the file gives is not one "
                                               f"this tool converts ({', '.join(sorted(UNIT_ALIASES))}); give --unit "
                                               f"(or a unit per channel in --meta) with the channel's real unit")
         explicit = entry is not None

@@ -14,6 +14,7 @@ tension (Vr = output / excitation, x = GF * strain):
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from enum import Enum
 
@@ -93,6 +94,19 @@ def unit_from_label(label: str) -> str | None:
         if key == alias.lower():
             return unit
     return None
+
+
+BRACKETED_LABEL = re.compile(r"[\[(]([^\[\]()]+)[\])]\s*$")
+
+
+def unit_label_in_name(name: str) -> str | None:
+    """The unit label a header name ends with in brackets ('DMS 1 [mV/V]', 'SG1 (µm/m)'), when it is one this
+    tool knows or looks like a unit (a '/', 'µ', 'ε'); None for no brackets or other words ('SG1 (pier 2)')."""
+    m = BRACKETED_LABEL.search(name)
+    if m is None:
+        return None
+    label = m.group(1).strip()
+    return label if unit_from_label(label) or (" " not in label and any(c in label for c in "/µμε")) else None
 
 
 def magnitude_problem(name: str, abs_max_strain: float, unit: str, explicit: bool) -> str | None:
