@@ -337,3 +337,14 @@ def test_a_unit_in_brackets_after_the_header_name_is_the_channels_unit(tmp_path,
     p.write_text("t;SG1 [mV/V]\ns;µm/m\n0,000;1,0\n0,001;1,1\n")
     with pytest.raises(MeasuredDataError, match="its name says 'mV/V' but the unit row says 'µm/m'"):
         DelimitedReader(p)
+
+
+def test_an_assumed_unit_is_said(tmp_path, capsys):
+    """microstrain is the one unit taken without being told (README); the user reads which channels got it."""
+    p = tmp_path / "plain.csv"
+    rows = "".join(f"{t:.3f};{a:.1f};{b:.1f}\n".replace(".", ",") for t, (a, b) in zip(T, UE, strict=True))
+    p.write_text("t;SG1;SG2\n" + rows)
+    assert import_strain.main([str(p), "--out", str(tmp_path / "a")]) == 0
+    assert "note: no unit in the file, --unit or --meta for SG1, SG2: read as microstrain" in capsys.readouterr().err
+    assert import_strain.main([str(p), "--out", str(tmp_path / "b"), "--unit", "microstrain"]) == 0
+    assert "note:" not in capsys.readouterr().err

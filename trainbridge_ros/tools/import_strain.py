@@ -135,6 +135,10 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:  # writing the bag (a full disk): it failed, the input was fine
         print(f"import_strain: error: writing {a.out}: {exc.strerror or exc}; nothing written", file=sys.stderr)
         return ExitCode.FAILED
+    assumed = [name for name, (_, explicit) in zip(summary["names"], units, strict=True) if not explicit]
+    if assumed:  # the one unit this tool takes without being told: say so, it is 1000x off for mV/V
+        print(f"import_strain: note: no unit in the file, --unit or --meta for {', '.join(assumed)}: read as "
+              "microstrain; give --unit if they are not", file=sys.stderr)
     gaps = [f"{n}: {d['dropouts']} dropouts in {d['gaps']} gaps" for n, d in summary["dropouts"].items()
             if d["dropouts"]]
     print(f"import_strain: {summary['samples']} samples of {', '.join(summary['names'])} at "
