@@ -9,7 +9,7 @@ import signal
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -382,3 +382,26 @@ def test_runner_layer_imports_no_ros():
         assert "rclpy" not in f.read_text(), f
     code = "import sys, trainbridge_ros.runner; assert 'rclpy' not in sys.modules and 'distributed' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def test_a_worker_that_cannot_be_started_is_a_broken_pool_the_runner_replaces(tmp_path, monkeypatch):
+    """Once in CI, submit raised OSError (EBADF) out of run_cases: a worker forked while the executor tore down
+    after another died was sent pipes being closed. Workers are now all forked at the first submit; a start that
+    still fails is a broken pool, replaced like one whose worker died, and every case is run."""
+    import errno
+
+    with LocalPool(2) as pool:
+        real, calls = ProcessPoolExecutor.submit, []
+
+        def fails_once(self, fn, *args):  # noqa: ANN001, ANN202
+            calls.append(1)
+            if len(calls) == 2:
+                raise OSError(errno.EBADF, os.strerror(errno.EBADF))
+            return real(self, fn, *args)
+
+        monkeypatch.setattr(ProcessPoolExecutor, "submit", fails_once)
+        progress = NotedProgress()
+        outcome = run_cases(toy_cases([5, 6, 7]), square, open_store(tmp_path), pool, progress=progress)
+        assert len(pool._executor._processes) == 2  # noqa: SLF001 - both forked at once by the replacement pool
+    assert outcome.complete and sorted(r["y"] for r in outcome.rows) == [25.0, 36.0, 49.0]
+    assert progress.notes and "a worker process died" in progress.notes[0]

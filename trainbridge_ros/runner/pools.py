@@ -13,6 +13,7 @@ import signal
 import sys
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
 from threadpoolctl import threadpool_limits
@@ -103,7 +104,7 @@ class LocalPool(_Context):
 
     Two workers on two cores then run at about twice one worker's pace, where each worker's own BLAS
     threads would oversubscribe the cores. The server is started here unless it runs (it imports and runs
-    `warm_up` while the caller goes on) and forks the workers as cases are submitted. Use as a context manager.
+    `warm_up` while the caller goes on) and forks every worker at the first submit. Use as a context manager.
     """
 
     progress_channel = "files"  # workers report a case's progress in files (runner/case_progress.py)
@@ -122,13 +123,23 @@ class LocalPool(_Context):
         self._executor = self._start()
 
     def _start(self) -> ProcessPoolExecutor:
+        self._launched = False
         return ProcessPoolExecutor(self.slots, mp_context=fork_server.context(), initializer=_worker_init)
 
     def submit(self, fn: Callable[[Any], Any], case: Any) -> Future:
         # the workers are forked from a server that ignores SIGINT from birth; a Ctrl-C while one starts is held
         # until it has started, so stop() finds and ends it (held_interrupts.py)
         with held_interrupts():
-            return self._executor.submit(fn, case)
+            try:
+                if not self._launched:
+                    # every worker at the first submit, none later: the executor forks one on demand, and one forked
+                    # while it tears down after a worker died is sent its call queue's pipes as they are closed
+                    # (EBADF out of submit, once in CI; the fork server dies of the half-sent request)
+                    self._executor._launch_processes()  # noqa: SLF001 - no public way before Python 3.14
+                    self._launched = True
+                return self._executor.submit(fn, case)
+            except OSError as exc:  # any such start that still fails: a broken pool, which the runner replaces
+                raise BrokenProcessPool(f"a worker process could not be started: {exc}") from exc
 
     def stop(self) -> None:
         """End every worker now, running cases included, and drop the queued ones."""
