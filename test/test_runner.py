@@ -32,7 +32,7 @@ from trainbridge_ros.runner import (
     scenario_metrics,
     warm_solver_cache,
 )
-from trainbridge_ros.runner.order import balanced_order, finish_time
+from trainbridge_ros.runner.order import balanced_order, finish_time, speed_order
 from trainbridge_ros.runner.workers import METRIC_COLUMNS
 from trainbridge_ros.tools import cli
 
@@ -405,3 +405,21 @@ def test_a_worker_that_cannot_be_started_is_a_broken_pool_the_runner_replaces(tm
         assert len(pool._executor._processes) == 2  # noqa: SLF001 - both forked at once by the replacement pool
     assert outcome.complete and sorted(r["y"] for r in outcome.rows) == [25.0, 36.0, 49.0]
     assert progress.notes and "a worker process died" in progress.notes[0]
+
+
+def test_api_sweep_runs_in_the_balanced_order_and_returns_the_speeds_order(tmp_path, monkeypatch):
+    """api.sweep takes the sweep command's order (runner/order.speed_order: slowest passes first, then swaps), and
+    its rows still follow the speeds as given."""
+    submitted = []
+    real_submit = LocalPool.submit
+
+    def noted(self, fn, case):  # noqa: ANN001, ANN202
+        submitted.append(case.labels["speed_kmh"])
+        return real_submit(self, fn, case)
+
+    monkeypatch.setattr(LocalPool, "submit", noted)
+    speeds = [300.0, 80.0, 200.0, 120.0, 250.0]
+    rows = api.sweep(api.load("single_span", {"solver.time_step_s": 2e-4}), speeds, workers=2)
+    assert [r["speed_kmh"] for r in rows] == speeds
+    cases = api.speed_cases(api.load("single_span", {"solver.time_step_s": 2e-4}), speeds)
+    assert submitted == [c.labels["speed_kmh"] for c in speed_order(cases, 2)] != speeds

@@ -32,6 +32,7 @@ from .model.solver import run as run_system
 from .model.system import build_system
 from .model.validity import ImplausibleResultError, check_result, result_arrays
 from .runner import Case, CaseStore, StoreError, open_pool, run_cases, scenario_metrics, warm_solver_cache
+from .runner.order import speed_order
 from .runner.workers import METRIC_COLUMNS
 
 __all__ = ["load", "run", "sweep", "run_many", "speed_cases", "bridge_summary", "sweep_summary", "parse_overrides",
@@ -97,12 +98,15 @@ def sweep(sc: Scenario, speeds_kmh: Sequence[float], workers: int | None = None,
         ConfigError: a speed or the scenario is invalid (before any work).
         SolverError: a speed failed (its error is in the message).
     """
-    return run_many(speed_cases(sc, speeds_kmh), workers, progress, scheduler)
+    return run_many(speed_cases(sc, speeds_kmh), workers, progress, scheduler, order=speed_order)
 
 
 def run_many(cases: Sequence[Case], workers: int | None = None, progress: Callable[[int, int], None] | None = None,
-             scheduler: str | None = None) -> list[dict[str, Any]]:
+             scheduler: str | None = None, order: Callable[[Sequence[Case], int], list[Case]] | None = None
+             ) -> list[dict[str, Any]]:
     """Labels and metrics of every case (all labelled alike), in case order, on one pool (one start-up).
+
+    order(cases, slots): the order to run them in (runner/order.py), so the workers end together.
 
     Raises:
         SolverError: a case failed (its labels and error are in the message).
@@ -112,7 +116,8 @@ def run_many(cases: Sequence[Case], workers: int | None = None, progress: Callab
         store = CaseStore(tmp)
         store.open(labels, METRIC_COLUMNS, {"tool": "api.run_many"}, resume=False)
         with open_pool(workers, scheduler, len(cases), warm_up=warm_solver_cache) as pool:
-            outcome = run_cases(cases, scenario_metrics, store, pool, progress)
+            todo = order(cases, pool.slots) if order else list(cases)
+            outcome = run_cases(todo, scenario_metrics, store, pool, progress).in_order_of(cases)
     if outcome.failed:
         raise SolverError("; ".join(", ".join(f"{k} {r[k]:g}" if isinstance(r[k], float) else f"{k} {r[k]}"
                                               for k in labels) + f": {r['error']}" for r in outcome.failed))

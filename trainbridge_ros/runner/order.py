@@ -11,6 +11,8 @@ from __future__ import annotations
 import random
 from collections.abc import Sequence
 
+from .case import Case
+
 SWAPS = 1000  # swaps tried (39 cases, 2 workers: a few ms)
 
 
@@ -39,3 +41,9 @@ def balanced_order(costs: Sequence[float], workers: int) -> list[int]:
         else:
             order[a], order[b] = order[b], order[a]
     return order
+
+
+def speed_order(cases: Sequence[Case], workers: int) -> list[Case]:
+    """Speed cases (labelled `speed_kmh`, all else alike) in the balanced order: a pass takes steps in
+    proportion to 1 / speed, nothing else in them depends on speed."""
+    return [cases[i] for i in balanced_order([1 / c.labels["speed_kmh"] for c in cases], workers)]

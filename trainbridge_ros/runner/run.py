@@ -40,6 +40,12 @@ class Outcome:
     def complete(self) -> bool:
         return not self.failed
 
+    def in_order_of(self, cases: Sequence[Case]) -> Outcome:
+        """Rows and failures in the order of `cases` (the cases were run in another, runner/order.py)."""
+        rank = {c.id: k for k, c in enumerate(cases)}
+        return Outcome(sorted(self.rows, key=lambda r: rank[r["case_id"]]),
+                       sorted(self.failed, key=lambda r: rank[r["case_id"]]), self.resumed)
+
 
 @contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:

@@ -41,7 +41,7 @@ from ..runner import (
     warm_solver_cache,
 )
 from ..runner.errors import SchedulerUnreachableError
-from ..runner.order import balanced_order
+from ..runner.order import speed_order
 from ..runner.workers import METRIC_COLUMNS
 from ..tables import write_csv
 from .arguments import output_folder, override, parse_speeds, positive_int, speeds
@@ -133,18 +133,15 @@ def run_many(base: api.Scenario, cases: list[Case], store: CaseStore,
         # the plots' imports beside the first submissions, which wait for a local pool's fork server to import
         # and warm up (about 1 s): on the core this process would spend waiting, not before the first case
         threading.Thread(target=plots, name="import plots", daemon=True).start()
-        # a pass takes steps in proportion to 1 / speed (nothing else in these cases depends on speed)
-        order = [cases[i] for i in balanced_order([1 / c.labels["speed_kmh"] for c in cases], pool.slots)]
         try:
-            outcome = run_cases(order, scenario_metrics, store, pool, progress=Progress("sweep", len(cases)))
+            outcome = run_cases(speed_order(cases, pool.slots), scenario_metrics, store, pool,
+                                progress=Progress("sweep", len(cases)))
         except KeyboardInterrupt:
             n_ok = len(store.done_ids() & {c.id for c in cases})
             print(f"sweep: interrupted: {n_ok} of {len(cases)} speeds stored in {store.csv_path} (marked "
                   f"incomplete); rerun with --resume to run the rest", file=sys.stderr)
             raise
-    rank = {c.id: k for k, c in enumerate(cases)}  # the rows in speed order again
-    outcome.rows.sort(key=lambda r: rank[r["case_id"]])
-    outcome.failed.sort(key=lambda r: rank[r["case_id"]])
+    outcome = outcome.in_order_of(cases)  # the rows in speed order again
     if outcome.resumed:
         print(f"sweep: {outcome.resumed} of {len(cases)} speeds taken from {store.csv_path}", file=sys.stderr)
     for row in outcome.failed:
