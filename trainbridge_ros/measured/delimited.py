@@ -79,10 +79,11 @@ class DelimitedReader:
         name ('DMS 1 [mV/V]': read as microstrain, 0.81 mV/V was 0.81 µε, exit 0); both must agree."""
         lay = self.layout
         row = lay.unit_row[column] if lay.unit_row else None
-        named = unit_label_in_name(lay.header[column]) if lay.header and len(lay.header) == lay.n_fields else None
+        name = lay.field_names[column] if lay.field_names else None
+        named = unit_label_in_name(name) if name else None
         if row and named and unit_from_label(row) != unit_from_label(named):
-            raise MeasuredDataError(self.path, f"column {lay.header[column]!r}: its name says {named!r} but the unit "
-                                               f"row says {row!r}; give --unit with the channel's real unit")
+            raise MeasuredDataError(self.path, f"column {name!r}: its name says {named!r} but the unit row says "
+                                               f"{row!r}; give --unit with the channel's real unit")
         return row or named
 
     def _lines(self) -> Iterator[tuple[int, str]]:
@@ -103,7 +104,7 @@ class DelimitedReader:
     def _select(self, columns: list[str] | None, names: list[str] | None) -> tuple[list[int], list[str]]:
         lay = self.layout
         channel_cols = [k for k in range(lay.n_fields) if k != lay.time_column]
-        header = lay.header if lay.header and len(lay.header) == lay.n_fields else None
+        header = lay.field_names
         if columns:
             picked = []
             for c in columns:

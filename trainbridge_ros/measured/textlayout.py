@@ -52,6 +52,11 @@ class TextLayout:
     split_datetime: bool    # whitespace-delimited 'date time' fills two fields
     trailing_delimiter: bool = False  # every line ends with the delimiter (spreadsheet exports): not a field
 
+    @property
+    def field_names(self) -> list[str] | None:
+        """The header when it names every field of a data row, else None."""
+        return self.header if self.header and len(self.header) == self.n_fields else None
+
     def fields(self, line: str) -> list[str]:
         """The fields of a data line, an empty field after a trailing delimiter dropped."""
         fields = split(line, self.delimiter)
